@@ -1,0 +1,167 @@
+"""Typed loading of TOML tables into frozen dataclasses, with one-line errors.
+
+``load_dataclass(cls, table, where)`` builds ``cls`` from a TOML table: every key must be a field
+(unknown keys are errors), every required field present, every value of the annotated type (an
+int is accepted for a float; tuples have fixed length), and range constraints given as field
+metadata (``ge``, ``gt``, ``le``, ``lt``, ``choices``) hold.  Errors are ``ConfigError`` with a
+message ``"<where>.<key>: expected <what>, got <value>"``; the caller prefixes the file name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from typing import Any, get_args, get_origin, get_type_hints
+
+from .errors import UserError
+
+
+class ConfigError(UserError):
+    """A user error in a configuration file; the message is one line."""
+
+
+def _describe(tp: Any) -> str:
+    origin = get_origin(tp)
+    if tp is float:
+        return "a number"
+    if tp is int:
+        return "an integer"
+    if tp is bool:
+        return "true or false"
+    if tp is str:
+        return "a string"
+    if origin is tuple:
+        args = get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_describe(args[0])}s"
+        return f"a list of {len(args)} {_describe(args[0])}s"
+    if origin in (list,):
+        return f"a list of {_describe(get_args(tp)[0])}s"
+    if origin is typing.Literal:
+        return "one of " + ", ".join(repr(a) for a in get_args(tp))
+    if dataclasses.is_dataclass(tp):
+        return "a table"
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(a) for a in get_args(tp) if a is not type(None))
+    return str(tp)
+
+
+def _show(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _convert(tp: Any, value: Any, where: str) -> Any:
+    origin = get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(arg, value, where)
+            except ConfigError as exc:
+                errors.append(exc)
+        raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where}: expected a number, got {_show(value)}")
+        out = float(value)
+        if not math.isfinite(out):
+            raise ConfigError(f"{where}: expected a finite number, got {_show(value)}")
+        return out
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where}: expected an integer, got {_show(value)}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {_show(value)}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected a string, got {_show(value)}")
+        return value
+    if origin is typing.Literal:
+        if value not in get_args(tp):
+            raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+        return value
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(f"{where}: expected {_describe(tp)}, got {len(value)} values")
+        return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is list:
+        (arg,) = get_args(tp)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+        return [_convert(arg, v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a table, got {_show(value)}")
+        return load_dataclass(tp, value, where)
+    if origin is dict:  # a raw table, checked later by whoever interprets it
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where}: expected a table, got {_show(value)}")
+        return value
+    raise TypeError(f"unsupported field type {tp!r} at {where}")  # a bug in our schema, not user input
+
+
+def _check_range(f: dataclasses.Field, value: Any, where: str) -> None:
+    meta = f.metadata
+    if value is None:
+        return
+    values = value if isinstance(value, tuple) else (value,)
+    for v in values:
+        if not isinstance(v, (int, float)) or isinstance(v, bool):
+            continue
+        if "gt" in meta and not v > meta["gt"]:
+            raise ConfigError(f"{where}: expected a value > {meta['gt']}, got {_show(value)}")
+        if "ge" in meta and not v >= meta["ge"]:
+            raise ConfigError(f"{where}: expected a value >= {meta['ge']}, got {_show(value)}")
+        if "lt" in meta and not v < meta["lt"]:
+            raise ConfigError(f"{where}: expected a value < {meta['lt']}, got {_show(value)}")
+        if "le" in meta and not v <= meta["le"]:
+            raise ConfigError(f"{where}: expected a value <= {meta['le']}, got {_show(value)}")
+
+
+def load_dataclass(cls: type, table: dict, where: str = "", base: Any = None) -> Any:
+    """Build ``cls`` from ``table``; fields absent from the table come from ``base`` or defaults."""
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    prefix = f"{where}." if where else ""
+    for key in table:
+        if key not in fields:
+            allowed = ", ".join(sorted(fields))
+            raise ConfigError(f"{prefix}{key}: unknown key (expected one of: {allowed})")
+    kwargs = {}
+    for name, f in fields.items():
+        key_where = f"{prefix}{name}"
+        if name in table:
+            sub_base = getattr(base, name) if base is not None else None
+            tp = hints[name]
+            if dataclasses.is_dataclass(tp) and isinstance(table[name], dict) and sub_base is not None:
+                value = load_dataclass(tp, table[name], key_where, sub_base)
+            else:
+                value = _convert(tp, table[name], key_where)
+            _check_range(f, value, key_where)
+            kwargs[name] = value
+        elif base is not None:
+            kwargs[name] = getattr(base, name)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"{key_where}: missing required key ({_describe(hints[name])})")
+    try:
+        return cls(**kwargs)
+    except ConfigError:
+        raise
+    except ValueError as exc:
+        raise ConfigError(f"{where or cls.__name__}: {exc}") from None

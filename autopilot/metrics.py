@@ -1,0 +1,101 @@
+"""Tracking metrics of a flown or simulated mission, shared by `simulate` and `fly`.
+
+Producers (the in-process simulator, the companion's telemetry recorder) turn what they have into
+``VehicleTrace`` objects on one common time grid; ``controller_metrics`` computes the numbers that
+metrics.json carries (keys fixed by the issue: abs_error_at, rms_error_m,
+max_xy_error_after_disturbance_m, settling_time_s, thrust/tilt command variation, formation
+rms_offset_error_m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class VehicleTrace:
+    name: str
+    kind: str  # "quad" | "rover"
+    t: np.ndarray  # (n,) s, common to all traces of a run
+    pos: np.ndarray  # (n, 3) NED m
+    ref_pos: np.ndarray  # (n, 3) NED m
+    yaw: np.ndarray  # (n,) rad
+    thrust_variation_n: float = 0.0  # sum of |delta U1| over the commands sent, N
+    tilt_variation_rad: float = 0.0  # sum of |delta roll_cmd| + |delta pitch_cmd|, rad
+    follows: str | None = None
+    offset_m: tuple[float, float, float] | None = None
+    extra: dict[str, np.ndarray] = field(default_factory=dict)  # optional series for plots
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.pos - self.ref_pos
+
+    @property
+    def error_xy(self) -> np.ndarray:
+        e = self.error
+        return np.hypot(e[:, 0], e[:, 1])
+
+
+def _finite(x: float) -> float | None:
+    """JSON-safe number: None for NaN/inf (never written as NaN)."""
+    return float(x) if math.isfinite(x) else None
+
+
+def settling_time(t: np.ndarray, error_xy: np.ndarray, onset_s: float, band_m: float) -> float | None:
+    """Seconds from ``onset_s`` until ``error_xy`` stays below ``band_m``; None if it never does."""
+    after = t >= onset_s
+    if not np.any(after):
+        return None
+    outside = np.nonzero(after & (error_xy >= band_m))[0]
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    if last == t.size - 1:
+        return None
+    return float(t[last + 1] - onset_s)
+
+
+def offset_errors(leader: VehicleTrace, follower: VehicleTrace) -> np.ndarray:
+    """|actual - desired| horizontal offset in the leader frame, per sample (10)-(11)."""
+    c, s = np.cos(leader.yaw), np.sin(leader.yaw)
+    d = follower.pos[:, :2] - leader.pos[:, :2]
+    forward = c * d[:, 0] + s * d[:, 1]
+    right = -s * d[:, 0] + c * d[:, 1]
+    fwd_d, right_d, _ = follower.offset_m
+    return np.hypot(forward - fwd_d, right - right_d)
+
+
+def vehicle_metrics(tr: VehicleTrace, report_at: tuple[float, ...], onset_s: float, band_m: float,
+                    duration_s: float) -> dict:
+    e = tr.error
+    abs_at = {}
+    for at in report_at:
+        i = int(np.argmin(np.abs(tr.t - at)))
+        abs_at[f"{at:.1f}"] = {axis: _finite(abs(e[i, k])) for k, axis in enumerate("xyz")}
+    rms = np.sqrt(np.mean(e * e, axis=0))
+    exy = tr.error_xy
+    after = tr.t >= onset_s
+    max_after = float(np.max(exy[after])) if np.any(after) else float("nan")
+    return {
+        "abs_error_at": abs_at,
+        "rms_error_m": {axis: _finite(rms[k]) for k, axis in enumerate("xyz")},
+        "max_xy_error_after_disturbance_m": _finite(max_after),
+        "settling_time_s": settling_time(tr.t, exy, onset_s, band_m),
+        "thrust_total_variation_per_s": _finite(tr.thrust_variation_n / duration_s),
+        "tilt_cmd_total_variation_per_s": _finite(tr.tilt_variation_rad / duration_s),
+        "final_xy_error_m": _finite(float(exy[-1])),
+    }
+
+
+def controller_metrics(traces: list[VehicleTrace], report_at: tuple[float, ...], onset_s: float,
+                       band_m: float, duration_s: float) -> dict:
+    by_name = {tr.name: tr for tr in traces}
+    vehicles = {tr.name: vehicle_metrics(tr, report_at, onset_s, band_m, duration_s) for tr in traces}
+    offset_sq = [offset_errors(by_name[tr.follows], tr) ** 2 for tr in traces if tr.follows]
+    rms_offset = float(np.sqrt(np.mean(np.concatenate(offset_sq)))) if offset_sq else 0.0
+    per_follower = {tr.name: _finite(float(np.sqrt(np.mean(offset_errors(by_name[tr.follows], tr) ** 2))))
+                    for tr in traces if tr.follows}
+    return {"vehicles": vehicles, "formation": {"rms_offset_error_m": _finite(rms_offset), "per_follower_rms_m": per_follower}}

@@ -1,0 +1,249 @@
+"""Mission files: TOML loaded into typed, validated dataclasses.
+
+A mission names its vehicles (one or more leaders that fly a trajectory, followers that keep an
+offset in their leader's frame), the leader trajectory, the controller and gain set, the plant's
+uncertainty and disturbances, and the report times.  ``load_mission(path)`` raises
+``MissionError`` with a one-line message naming the file and key; the CLI turns it into exit
+status 2.  The format is documented in docs/missions.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from .config import ConfigError, load_dataclass
+from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
+from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
+
+ControllerKind = Literal["ansts", "ast", "pid"]
+GainSetName = Literal["paper", "tuned"]
+CONTROLLERS: tuple[str, ...] = ("ansts", "ast", "pid")
+
+
+class MissionError(ConfigError):
+    """An ill-formed mission; the message is one line starting with the file name."""
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    kind: ControllerKind = "ansts"
+    gains: GainSetName = "paper"
+    rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    parametric_uncertainty: bool = True  # the paper's a1..a5 x a_scale, b1..b3 x b_scale (plant only);
+    # the rover's inertial terms theta1, theta2 are divided by b_scale likewise
+    a_scale: float = field(default=2.5, metadata={"gt": 0.0})
+    b_scale: float = field(default=1.75, metadata={"gt": 0.0})
+    ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
+    ground_down_m: float = 0.0  # NED down of the ground
+
+
+@dataclass(frozen=True)
+class GustConfig:
+    sigma_mps: float = field(default=1.0, metadata={"ge": 0.0})
+    length_scale_m: float = field(default=50.0, metadata={"gt": 0.0})
+    airspeed_mps: float = field(default=5.0, metadata={"gt": 0.0})
+    drag_per_s: float = field(default=0.3, metadata={"ge": 0.0})
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    paper: bool = True  # the deterministic acceleration disturbance on north and east
+    onset_s: float = field(default=40.0, metadata={"ge": 0.0})
+    ramp_s: float = field(default=1.0, metadata={"gt": 0.0})
+    step_mps2: float = 2.0
+    sine_amplitude_mps2: float = 0.5
+    sine_rate_radps: float = 0.5
+    ugv_slip_mps: float = field(default=0.1, metadata={"ge": 0.0})  # rover wheel slip (70) at the disturbance's peak
+    gust: GustConfig | None = None
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    kind: Literal["spiral", "waypoints", "hover"] = "spiral"
+    start_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    radius_rate_mps: float = 0.1
+    angular_rate_radps: float = 1.0
+    climb_rate_mps: float = 1.0
+    yaw_rad: float = 0.0
+    yaw_rate_radps: float = 0.0
+    waypoints_ned_m: tuple[tuple[float, float, float], ...] = ()
+    speed_mps: float = field(default=2.0, metadata={"gt": 0.0})
+
+    def build(self) -> Trajectory:
+        if self.kind == "spiral":
+            return Spiral(self.radius_rate_mps, self.angular_rate_radps, self.climb_rate_mps, self.start_ned_m,
+                          self.yaw_rad, self.yaw_rate_radps)
+        if self.kind == "hover":
+            return Hover(self.start_ned_m, self.yaw_rad)
+        return WaypointPath((self.start_ned_m, *self.waypoints_ned_m), speed=self.speed_mps)
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    name: str
+    type: Literal["quad", "rover"]
+    follow: str | None = None  # name of the leader this vehicle keeps an offset to
+    offset_m: tuple[float, float, float] | None = None  # (forward, right, down) in the leader frame
+    start_ned_m: tuple[float, float, float] | None = None  # default: the slot at t = 0
+    start_yaw_rad: float = 0.0
+    url: str | None = None  # MAVLink connection of a real vehicle (formation fly)
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    at_s: tuple[float, ...] = ()
+    settle_band_m: float = field(default=0.02, metadata={"gt": 0.0})
+
+
+@dataclass(frozen=True)
+class Mission:
+    name: str
+    duration_s: float = field(metadata={"gt": 0.0})
+    vehicles: tuple[VehicleConfig, ...]
+    trajectory: TrajectoryConfig = TrajectoryConfig()
+    controller: ControllerConfig = ControllerConfig()
+    plant: PlantConfig = PlantConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    formation: FormationGains = FormationGains()
+    airframe: QuadParams = QuadParams()
+    limits: ThrustLimits = ThrustLimits()
+    ugv: UgvParams = UgvParams()
+    report: ReportConfig = ReportConfig()
+    seed: int = 0
+    gains: dict[str, Any] = field(default_factory=dict)  # raw [gains] overrides, checked at load
+    source: str = ""
+
+    def gain_set(self, name: str | None = None) -> GainSet:
+        """The named gain set (default: the mission's) with the mission's overrides applied."""
+        base = GAIN_SETS[name or self.controller.gains]
+        merged = load_dataclass(GainSet, self.gains, "gains", base) if self.gains else base
+        return dataclasses.replace(merged, formation=self.formation)
+
+    def trajectory_for(self, vehicle: VehicleConfig) -> Trajectory | None:
+        """The reference a vehicle flies on its own; None for a follower (its reference is its slot)."""
+        if vehicle.follow is not None:
+            return None
+        return self.trajectory.build()
+
+    def vehicle(self, name: str) -> VehicleConfig:
+        for v in self.vehicles:
+            if v.name == name:
+                return v
+        raise KeyError(name)
+
+    def ordered_vehicles(self) -> list[VehicleConfig]:
+        """Vehicles with every leader before its followers."""
+        done: list[VehicleConfig] = []
+        names: set[str] = set()
+        pending = list(self.vehicles)
+        while pending:
+            progressed = False
+            for v in list(pending):
+                if v.follow is None or v.follow in names:
+                    done.append(v)
+                    names.add(v.name)
+                    pending.remove(v)
+                    progressed = True
+            if not progressed:  # cycles are rejected by validation
+                raise MissionError(f"{self.source}: vehicles: follow relation has a cycle")
+        return done
+
+
+def _validate(m: Mission, where: str) -> None:
+    names = [v.name for v in m.vehicles]
+    if not m.vehicles:
+        raise MissionError(f"{where}: vehicles: expected at least one [[vehicles]] table")
+    for i, v in enumerate(m.vehicles):
+        key = f"{where}: vehicles[{i}]"
+        if not v.name or not v.name.replace("_", "").replace("-", "").isalnum():
+            raise MissionError(f"{key}.name: expected letters, digits, '-' or '_', got {v.name!r}")
+        if names.count(v.name) > 1:
+            raise MissionError(f"{key}.name: vehicle name {v.name!r} is used twice")
+        if v.follow is not None:
+            if v.follow not in names:
+                raise MissionError(f"{key}.follow: no vehicle named {v.follow!r} (vehicles: {', '.join(names)})")
+            if v.follow == v.name:
+                raise MissionError(f"{key}.follow: a vehicle cannot follow itself")
+            if v.offset_m is None:
+                raise MissionError(f"{key}.offset_m: follower {v.name!r} needs an offset (forward, right, down) in m")
+        elif v.offset_m is not None:
+            raise MissionError(f"{key}.offset_m: only a follower (with 'follow') takes an offset")
+        if v.type == "rover" and v.follow is None:
+            raise MissionError(f"{key}.follow: a rover must follow a leader in this version")
+    try:
+        m.ordered_vehicles()
+    except MissionError:
+        raise MissionError(f"{where}: vehicles: the follow relation has a cycle") from None
+    for i, t in enumerate(m.report.at_s):
+        if not 0.0 <= t <= m.duration_s:
+            raise MissionError(f"{where}: report.at_s[{i}]: expected a time within [0, duration_s={m.duration_s}], got {t}")
+    if m.trajectory.kind == "waypoints" and not m.trajectory.waypoints_ned_m:
+        raise MissionError(f"{where}: trajectory.waypoints_ned_m: expected at least one waypoint for kind 'waypoints'")
+    for gains_name in GAIN_SETS:
+        try:
+            m.gain_set(gains_name)
+        except ConfigError as exc:
+            raise MissionError(f"{where}: {exc}") from None
+
+
+def parse_mission(text: str, source: str = "<mission>") -> Mission:
+    if not text.strip():
+        raise MissionError(f"{source}: the file is empty (expected a mission: name, duration_s, [[vehicles]] ...)")
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise MissionError(f"{source}: invalid TOML: {exc}") from None
+    if "source" in table:
+        raise MissionError(f"{source}: source: unknown key")
+    try:
+        mission = load_dataclass(Mission, {**table, "source": source})
+    except ConfigError as exc:
+        raise MissionError(f"{source}: {exc}") from None
+    _validate(mission, source)
+    return mission
+
+
+def load_mission(path: str | Path) -> Mission:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(f"{p}: no such mission file") from None
+    except IsADirectoryError:
+        raise MissionError(f"{p}: is a directory, expected a mission file (.toml)") from None
+    except UnicodeDecodeError:
+        raise MissionError(f"{p}: not a text file (expected TOML in UTF-8)") from None
+    except OSError as exc:
+        raise MissionError(f"{p}: cannot read: {exc.strerror}") from None
+    return parse_mission(text, str(p))
+
+
+def start_positions(mission: Mission) -> dict[str, tuple[tuple[float, float, float], float]]:
+    """Initial NED position and yaw of every vehicle: a follower starts in its slot unless given."""
+    out: dict[str, tuple[tuple[float, float, float], float]] = {}
+    for v in mission.ordered_vehicles():
+        traj = mission.trajectory_for(v)
+        ref = traj.at(0.0) if traj is not None else None
+        if v.start_ned_m is not None:
+            pos = v.start_ned_m
+        elif ref is not None:
+            pos = tuple(float(x) for x in ref.pos[0])
+        else:
+            (lp, lyaw) = out[v.follow]
+            fwd, right, down = v.offset_m
+            c, s = math.cos(lyaw), math.sin(lyaw)
+            pos = (lp[0] + c * fwd - s * right, lp[1] + s * fwd + c * right, lp[2] + down)
+        if v.type == "rover" or (mission.plant.ground and pos[2] > mission.plant.ground_down_m):
+            pos = (pos[0], pos[1], mission.plant.ground_down_m)
+        yaw = float(ref.yaw[0]) if ref is not None and v.start_ned_m is None else v.start_yaw_rad
+        out[v.name] = (pos, yaw)
+    return out

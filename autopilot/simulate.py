@@ -1,0 +1,102 @@
+"""`formation simulate`: plant and controllers in one process, no MAVLink.
+
+Runs the mission once per requested controller with the in-process kernel (sitl.inprocess),
+turns each run into ``VehicleTrace`` objects, prints the Table-4-style report and writes
+metrics.json and the plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from sitl import kernel as K
+from sitl.inprocess import SimResult, simulate
+
+from .errors import UserError
+from .metrics import VehicleTrace, controller_metrics
+from .mission import CONTROLLERS, Mission, load_mission
+from .report import print_report, write_metrics, write_plots
+
+
+def traces_from_result(result: SimResult) -> list[VehicleTrace]:
+    log = result.log
+    traces = []
+    for i, name in enumerate(result.names):
+        lg = log[:, i]
+        extra = {
+            "roll_cmd": lg[:, K.L_SP + K.SP_ROLL], "pitch_cmd": lg[:, K.L_SP + K.SP_PITCH],
+            "thrust_cmd": lg[:, K.L_SP + K.SP_THRUST],
+        }
+        if result.kinds[i] == "quad":
+            extra["disturbance"] = lg[:, K.L_DIST:K.L_DIST + 2]
+            if result.controller != "pid":
+                extra["d_hat"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2]
+        traces.append(VehicleTrace(
+            name=name, kind=result.kinds[i], t=result.t, pos=lg[:, K.L_POS:K.L_POS + 3],
+            ref_pos=lg[:, K.L_REF_POS:K.L_REF_POS + 3], yaw=lg[:, K.L_EUL + 2],
+            thrust_variation_n=float(result.command_variation[i, K.MET_THRUST_TV]),
+            tilt_variation_rad=float(result.command_variation[i, K.MET_TILT_TV]),
+            follows=result.followed[i], offset_m=result.offsets[i], extra=extra,
+        ))
+    return traces
+
+
+def run_simulation(mission: Mission, controllers: list[str], *, gains: str | None, rate_hz: float | None,
+                   delay_ms: float, seed: int | None, console: Console,
+                   show_progress: bool = True) -> tuple[dict[str, dict], dict[str, list[VehicleTrace]], dict[str, SimResult]]:
+    results, runs, raw = {}, {}, {}
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]:.1f} s"),
+                  TimeRemainingColumn(), console=console, disable=not show_progress, transient=True) as progress:
+        for c in controllers:
+            task = progress.add_task(f"simulate {c}", total=mission.duration_s, t=0.0)
+            res = simulate(mission, controller=c, gains=gains, rate_hz=rate_hz, delay_ms=delay_ms, seed=seed,
+                           progress=lambda t, task=task: progress.update(task, completed=t, t=t))
+            traces = traces_from_result(res)
+            results[c] = controller_metrics(traces, mission.report.at_s, mission.disturbance.onset_s,
+                                            mission.report.settle_band_m, mission.duration_s)
+            results[c]["realtime_factor"] = res.realtime_factor
+            results[c]["rate_hz"] = res.rate_hz
+            runs[c], raw[c] = traces, res
+    return results, runs, raw
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="mission file (TOML)")
+    p.add_argument("--controller", choices=[*CONTROLLERS, "all"], help="default: the mission's")
+    p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
+    p.add_argument("--rate", type=float, metavar="HZ", help="companion loop rate, 1..1000 Hz (default 1000)")
+    p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="link delay of state and setpoints")
+    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    p.add_argument("--seed", type=int, help="random seed (default: the mission's)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+def run(args: argparse.Namespace) -> int:
+    console = Console()
+    mission = load_mission(args.mission)
+    if args.rate is not None and not 1.0 <= args.rate <= 1000.0:
+        raise UserError(f"--rate: expected a rate in 1..1000 Hz, got {args.rate:g}")
+    if not 0.0 <= args.delay_ms <= 1000.0:
+        raise UserError(f"--delay-ms: expected 0..1000 ms, got {args.delay_ms:g}")
+    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller or mission.controller.kind]
+    rate = args.rate if args.rate is not None else 1000.0
+    results, runs, raw = run_simulation(mission, controllers, gains=args.gains, rate_hz=rate, delay_ms=args.delay_ms,
+                                        seed=args.seed, console=console, show_progress=console.is_terminal)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    gains = args.gains or mission.controller.gains
+    print_report(console, mission.name, results, mission.report.at_s)
+    for c, res in raw.items():
+        console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "
+                      f"({res.realtime_factor:.0f}x real time), loop rate {res.rate_hz:g} Hz, delay {res.delay_ms:g} ms")
+    write_metrics(out / "metrics.json", mission.name, results,
+                  {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms})
+    console.print(f"wrote {out / 'metrics.json'}")
+    if not args.no_plots:
+        files = write_plots(out, mission.name, runs, mission.disturbance.onset_s)
+        console.print(f"wrote {len(files)} plots to {out}/")
+    return 0

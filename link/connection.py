@@ -1,0 +1,291 @@
+"""A MAVLink connection: one transport shared by any number of remote systems.
+
+Incoming messages are demultiplexed by sender ``(system_id, component_id)``
+and fanned out synchronously to subscribers, so several vehicles can share
+one port (as behind mavlink-router).  Replies go to the address each system
+was last heard from.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable, Coroutine
+from types import TracebackType
+from typing import Any, TypeVar
+
+from .dialect import MAVLinkMessage, mavlink
+from .errors import ConnectionClosed, LinkTimeout
+from .stats import ConnectionStats, Source
+from .tlog import PacketRecorder
+from .transport import Peer, Transport, open_transport
+from .urls import Endpoint, parse_url
+
+__all__ = ["Connection", "MessageHandler", "Subscription", "open_connection"]
+
+_log = logging.getLogger(__name__)
+
+_SEQ_MODULO = 256
+
+MessageHandler = Callable[[MAVLinkMessage], None]
+_SubscriptionKey = tuple[int | None, int | None]
+_T = TypeVar("_T")
+
+
+class Subscription:
+    """Handle of a message handler registration; also a context manager that unsubscribes on exit."""
+
+    def __init__(self, handlers: list[MessageHandler], handler: MessageHandler) -> None:
+        self._handlers = handlers
+        self._handler: MessageHandler | None = handler
+        handlers.append(handler)
+
+    def unsubscribe(self) -> None:
+        """Stop delivering messages to the handler (idempotent)."""
+        if self._handler is not None:
+            self._handlers.remove(self._handler)
+            self._handler = None
+
+    def __enter__(self) -> Subscription:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.unsubscribe()
+
+
+class Connection:
+    """MAVLink over one transport.  Create with :func:`open_connection`.
+
+    Closing the connection cancels every task it owns (heartbeat, vehicle
+    watchdogs, setpoint streams...), fails every future made by
+    :meth:`create_future` with :class:`ConnectionClosed`, releases the
+    transport and closes the recorder.
+    """
+
+    def __init__(
+        self,
+        url: str,
+        endpoint: Endpoint,
+        *,
+        source_system: int = 255,
+        source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+        recorder: PacketRecorder | None = None,
+    ) -> None:
+        if not 1 <= source_system <= 255 or not 0 <= source_component <= 255:
+            raise ValueError(f"source ids must be 1-255 / 0-255, got {source_system}/{source_component}")
+        self.url = url
+        self.endpoint = endpoint
+        self.source_system = source_system
+        self.source_component = source_component
+        self.stats = ConnectionStats()
+        self._recorder = recorder
+        self._encoder = mavlink.MAVLink(None, source_system, source_component)
+        self._transport: Transport | None = None
+        self._handlers: dict[_SubscriptionKey, list[MessageHandler]] = {}
+        self._peers_by_system: dict[int, Peer] = {}
+        self._tasks: set[asyncio.Task[Any]] = set()
+        self._futures: set[asyncio.Future[Any]] = set()
+        self._heartbeat_task: asyncio.Task[None] | None = None
+        self._closed = False
+
+    async def _open(self) -> None:
+        try:
+            self._transport = await open_transport(
+                self.endpoint, self.stats, self._handle_message, self._handle_transport_lost
+            )
+        except BaseException:
+            if self._recorder is not None:
+                self._recorder.close()
+            raise
+
+    # ----------------------------------------------------------------- state
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    @property
+    def local_address(self) -> Peer | None:
+        """Bound socket address (useful with port 0), ``None`` for serial."""
+        return self._transport.local_address if self._transport is not None else None
+
+    @property
+    def sources(self) -> frozenset[Source]:
+        """Every ``(system_id, component_id)`` heard from so far."""
+        return frozenset(self.stats.components)
+
+    # -------------------------------------------------------------- receive
+
+    def subscribe(
+        self, handler: MessageHandler, *, system_id: int | None = None, component_id: int | None = None
+    ) -> Subscription:
+        """Call ``handler(message)`` for each message from ``system_id`` / ``component_id`` (``None``: any).
+
+        Handlers run synchronously in the receive path: keep them short and
+        never block.  An exception in a handler is logged and counted in
+        ``stats.handler_errors``; other handlers still run.
+        """
+        if system_id is None and component_id is not None:
+            raise ValueError("a component_id filter needs a system_id")
+        return Subscription(self._handlers.setdefault((system_id, component_id), []), handler)
+
+    async def wait_message(
+        self,
+        message_type: str,
+        *,
+        system_id: int | None = None,
+        component_id: int | None = None,
+        predicate: Callable[[MAVLinkMessage], bool] | None = None,
+        timeout: float,
+    ) -> MAVLinkMessage:
+        """The next message of ``message_type`` (from the given source, satisfying ``predicate``)."""
+        future: asyncio.Future[MAVLinkMessage] = self.create_future()
+
+        def match(message: MAVLinkMessage) -> None:
+            if not future.done() and message.get_type() == message_type and (predicate is None or predicate(message)):
+                future.set_result(message)
+
+        with self.subscribe(match, system_id=system_id, component_id=component_id):
+            try:
+                async with asyncio.timeout(timeout):
+                    return await future
+            except TimeoutError:
+                raise LinkTimeout(f"connection {self.url}", message_type, timeout) from None
+
+    def _handle_message(self, message: MAVLinkMessage, peer: Peer | None) -> None:
+        source = (message.get_srcSystem(), message.get_srcComponent())
+        self.stats.rx_messages += 1
+        self.stats.component(source).record(message.get_seq())
+        if peer is not None:
+            self._peers_by_system[source[0]] = peer
+        if self._recorder is not None:
+            self._recorder.record(message.get_msgbuf())
+        for key in (source, (source[0], None), (None, None)):
+            for handler in tuple(self._handlers.get(key, ())):
+                try:
+                    handler(message)
+                except Exception:
+                    self.stats.handler_errors += 1
+                    _log.exception("message handler %r failed on %s", handler, message.get_type())
+
+    def _handle_transport_lost(self, error: Exception | None) -> None:
+        if not self._closed:
+            _log.warning("%s: transport lost (%s)", self.url, error or "closed by peer")
+
+    # ----------------------------------------------------------------- send
+
+    def send(self, message: MAVLinkMessage, target: Source | None = None) -> bool:
+        """Encode and send ``message``; return whether it left (False: no known peer yet).
+
+        ``target`` routes the packet to the address its system was last heard
+        from; without a target (or for a system not heard from yet) it goes
+        to every known peer.  Message fields such as ``target_system`` are the
+        caller's business.
+        """
+        if self._closed:
+            raise ConnectionClosed(f"connection {self.url} is closed")
+        packet = message.pack(self._encoder)
+        self._encoder.seq = (self._encoder.seq + 1) % _SEQ_MODULO
+        peer = self._peers_by_system.get(target[0]) if target is not None else None
+        if self._transport is None or not self._transport.send(packet, peer):
+            self.stats.tx_dropped += 1
+            return False
+        self.stats.tx_messages += 1
+        self.stats.tx_bytes += len(packet)
+        if self._recorder is not None:
+            self._recorder.record(packet)
+        return True
+
+    def start_heartbeat(self, rate_hz: float = 1.0) -> None:
+        """Send a GCS HEARTBEAT (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID) at ``rate_hz`` until close (idempotent)."""
+        if rate_hz <= 0:
+            raise ValueError(f"heartbeat rate must be positive, got {rate_hz}")
+        if self._heartbeat_task is None:
+            self._heartbeat_task = self.spawn(self._send_heartbeats(1.0 / rate_hz), name=f"{self.url} heartbeat")
+
+    async def _send_heartbeats(self, period_s: float) -> None:
+        heartbeat = mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+        )
+        while True:
+            self.send(heartbeat)
+            await asyncio.sleep(period_s)
+
+    # ------------------------------------------------------ owned resources
+
+    def spawn(self, coroutine: Coroutine[Any, Any, _T], *, name: str) -> asyncio.Task[_T]:
+        """Run ``coroutine`` as a task owned by the connection (cancelled on close; failures are logged)."""
+        if self._closed:
+            coroutine.close()
+            raise ConnectionClosed(f"connection {self.url} is closed")
+        task = asyncio.get_running_loop().create_task(coroutine, name=name)
+        self._tasks.add(task)
+        task.add_done_callback(self._task_done)
+        return task
+
+    def _task_done(self, task: asyncio.Task[Any]) -> None:
+        self._tasks.discard(task)
+        if not task.cancelled() and task.exception() is not None:
+            _log.error("%s: task %s failed", self.url, task.get_name(), exc_info=task.exception())
+
+    def create_future(self) -> asyncio.Future[Any]:
+        """A future that fails with :class:`ConnectionClosed` if the connection closes before it is done."""
+        if self._closed:
+            raise ConnectionClosed(f"connection {self.url} is closed")
+        future = asyncio.get_running_loop().create_future()
+        self._futures.add(future)
+        future.add_done_callback(self._futures.discard)
+        return future
+
+    async def close(self) -> None:
+        """Cancel owned tasks, fail pending futures, close transport and recorder (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        for future in tuple(self._futures):
+            if not future.done():
+                future.set_exception(ConnectionClosed(f"connection {self.url} closed"))
+        current = asyncio.current_task()
+        tasks = [task for task in self._tasks if task is not current]
+        for task in tasks:
+            task.cancel()
+        try:
+            await asyncio.gather(*tasks, return_exceptions=True)
+        finally:
+            if self._transport is not None:
+                self._transport.close()
+            if self._recorder is not None:
+                self._recorder.close()
+
+    async def __aenter__(self) -> Connection:
+        return self
+
+    async def __aexit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        await self.close()
+
+
+async def open_connection(
+    url: str,
+    *,
+    source_system: int = 255,
+    source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+    recorder: PacketRecorder | None = None,
+) -> Connection:
+    """Open a MAVLink connection.
+
+    ``url`` is one of ``udpin://HOST:PORT`` (listen), ``udp://`` (same),
+    ``udpout://HOST:PORT`` (send first), ``tcp://HOST:PORT`` (client) or
+    ``serial:///dev/DEVICE[:BAUD]`` (needs pyserial).  ``recorder`` (e.g. a
+    :class:`~link.tlog.TlogRecorder`) receives every packet in both
+    directions; the connection owns it and closes it on close.
+    """
+    endpoint = parse_url(url)
+    connection = Connection(
+        url, endpoint, source_system=source_system, source_component=source_component, recorder=recorder
+    )
+    await connection._open()
+    return connection

@@ -1,0 +1,71 @@
+"""Traffic counters kept per connection and per remote component."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = ["ComponentStats", "ConnectionStats", "Source"]
+
+Source = tuple[int, int]
+"""A MAVLink sender address: ``(system_id, component_id)``."""
+
+_SEQ_MODULO = 256
+
+
+@dataclass(slots=True)
+class ComponentStats:
+    """Messages received from one ``(system_id, component_id)`` and losses inferred from sequence gaps."""
+
+    rx_messages: int = 0
+    lost_messages: int = 0
+    last_seq: int | None = None
+
+    def record(self, seq: int) -> None:
+        """Account for a received message carrying sequence number ``seq``."""
+        if self.last_seq is not None:
+            self.lost_messages += (seq - self.last_seq - 1) % _SEQ_MODULO
+        self.last_seq = seq
+        self.rx_messages += 1
+
+    @property
+    def loss_ratio(self) -> float:
+        """Fraction of the sender's messages that never arrived (0 when nothing is known)."""
+        expected = self.rx_messages + self.lost_messages
+        return self.lost_messages / expected if expected else 0.0
+
+
+@dataclass(slots=True)
+class ConnectionStats:
+    """Counters of one connection.
+
+    ``bad_bytes`` counts every received byte that did not end up in a valid
+    message; ``parse_errors`` counts the discarded chunks (garbage runs, frames
+    failing their CRC or length check, truncated datagram tails).
+    """
+
+    rx_bytes: int = 0
+    rx_messages: int = 0
+    bad_bytes: int = 0
+    parse_errors: int = 0
+    unknown_messages: int = 0
+    tx_bytes: int = 0
+    tx_messages: int = 0
+    tx_dropped: int = 0
+    socket_errors: int = 0
+    handler_errors: int = 0
+    components: dict[Source, ComponentStats] = field(default_factory=dict)
+
+    def component(self, source: Source) -> ComponentStats:
+        """Counters of one remote component, created on first use."""
+        stats = self.components.get(source)
+        if stats is None:
+            stats = self.components[source] = ComponentStats()
+        return stats
+
+    @property
+    def lost_by_system(self) -> dict[int, int]:
+        """Messages inferred lost from sequence gaps, summed per remote system id."""
+        lost: dict[int, int] = {}
+        for (system_id, _), stats in self.components.items():
+            lost[system_id] = lost.get(system_id, 0) + stats.lost_messages
+        return lost
