@@ -13,6 +13,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+from autopilot.control import loop as C
 from sitl import kernel as K
 from sitl.inprocess import SimResult, simulate
 
@@ -28,8 +29,8 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
     for i, name in enumerate(result.names):
         lg = log[:, i]
         extra = {
-            "roll_cmd": lg[:, K.L_SP + K.SP_ROLL], "pitch_cmd": lg[:, K.L_SP + K.SP_PITCH],
-            "thrust_cmd": lg[:, K.L_SP + K.SP_THRUST],
+            "roll_cmd": lg[:, K.L_SP + C.SP_ROLL], "pitch_cmd": lg[:, K.L_SP + C.SP_PITCH],
+            "thrust_cmd": lg[:, K.L_SP + C.SP_THRUST],
         }
         if result.kinds[i] == "quad":
             extra["disturbance"] = lg[:, K.L_DIST:K.L_DIST + 2]
@@ -38,8 +39,8 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
         traces.append(VehicleTrace(
             name=name, kind=result.kinds[i], t=result.t, pos=lg[:, K.L_POS:K.L_POS + 3],
             ref_pos=lg[:, K.L_REF_POS:K.L_REF_POS + 3], yaw=lg[:, K.L_EUL + 2],
-            thrust_variation_n=float(result.command_variation[i, K.MET_THRUST_TV]),
-            tilt_variation_rad=float(result.command_variation[i, K.MET_TILT_TV]),
+            thrust_variation_n=float(result.command_variation[i, C.MET_THRUST_TV]),
+            tilt_variation_rad=float(result.command_variation[i, C.MET_TILT_TV]),
             follows=result.followed[i], offset_m=result.offsets[i], extra=extra,
         ))
     return traces

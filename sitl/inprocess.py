@@ -13,6 +13,7 @@ from typing import Callable
 
 import numpy as np
 
+from autopilot.control import loop as C
 from autopilot.control.formation import REF_VEL, formation_init
 from autopilot.control.params import QuadParams
 from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX
@@ -91,9 +92,9 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     quads = [i for i, k in enumerate(kinds) if k == "quad"]
     rovers = [i for i, k in enumerate(kinds) if k == "rover"]
     kidx = np.array([quads.index(i) if k == "quad" else rovers.index(i) for i, k in enumerate(kinds)], dtype=np.int64)
-    kind = np.array([K.KIND_QUAD if k == "quad" else K.KIND_ROVER for k in kinds], dtype=np.int64)
+    kind = np.array([C.KIND_QUAD if k == "quad" else C.KIND_ROVER for k in kinds], dtype=np.int64)
     leader = np.array([index[v.follow] if v.follow else -1 for v in vehicles], dtype=np.int64)
-    ctrl_kind = np.full(n_v, K.CTRL_PID if controller == "pid" else K.CTRL_SMC, dtype=np.int64)
+    ctrl_kind = np.full(n_v, C.CTRL_PID if controller == "pid" else C.CTRL_SMC, dtype=np.int64)
 
     # Reference tables of the vehicles that fly their own trajectory, sampled at the loop times.
     n_ctrl = n_steps // ctrl_every + 2
@@ -150,9 +151,9 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
             x[Q_EUL + 2] = yaw
             if not (mission.plant.ground and pos[2] >= mission.plant.ground_down_m):
                 x[Q_VEL:Q_VEL + 3] = traj_tables[own.index(root.name), 0, REF_VEL:REF_VEL + 3]
-            arr.sp_now[i, K.SP_THRUST] = airframe.hover_thrust_normalized
-            arr.sp_now[i, K.SP_U1] = airframe.mass * airframe.gravity
-            arr.sp_now[i, K.SP_YAW] = yaw
+            arr.sp_now[i, C.SP_THRUST] = airframe.hover_thrust_normalized
+            arr.sp_now[i, C.SP_U1] = airframe.mass * airframe.gravity
+            arr.sp_now[i, C.SP_YAW] = yaw
         else:
             x = arr.rover_x[kidx[i]]
             x[R_X], x[R_Y], x[R_HEADING] = pos[0], pos[1], yaw
@@ -165,11 +166,11 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
 
     # Row 0 of the log: the initial state.
     for i in range(n_v):
-        K._measure(kind[i], kidx[i], arr.quad_x, arr.rover_x, rover_params, arr.scratch[8])
-        arr.log[0, i, K.L_POS:K.L_POS + 3] = arr.scratch[8, K.M_POS:K.M_POS + 3]
-        arr.log[0, i, K.L_EUL:K.L_EUL + 3] = arr.scratch[8, K.M_EUL:K.M_EUL + 3]
-        arr.log[0, i, K.L_REF_POS:K.L_REF_POS + 3] = arr.scratch[8, K.M_POS:K.M_POS + 3]
-        arr.log[0, i, K.L_SP:K.L_SP + K.SP_N] = arr.sp_now[i]
+        K._measure(kind[i], kidx[i], arr.quad_x, arr.rover_x, rover_params, arr.scratch[7])
+        arr.log[0, i, K.L_POS:K.L_POS + 3] = arr.scratch[7, C.M_POS:C.M_POS + 3]
+        arr.log[0, i, K.L_EUL:K.L_EUL + 3] = arr.scratch[7, C.M_EUL:C.M_EUL + 3]
+        arr.log[0, i, K.L_REF_POS:K.L_REF_POS + 3] = arr.scratch[7, C.M_POS:C.M_POS + 3]
+        arr.log[0, i, K.L_SP:K.L_SP + C.SP_N] = arr.sp_now[i]
 
     chunk = int(PHYSICS_HZ)
     wall0 = time.perf_counter()

@@ -4,9 +4,8 @@ One JIT-compiled loop advances every vehicle of a scenario by a chunk of physics
 physics step: the quadrotors' onboard attitude SMC runs on their true state with the (delayed)
 attitude/thrust setpoint, the mixer saturates, RK4 integrates; rovers integrate (70)-(71) with
 their (delayed) reference inputs.  Every ``ctrl_every`` steps the companion's loops run on the
-(delayed) measured state: leaders read their reference table, followers run the formation
-governor on their leader's measured state, quads run the position SMC or PID and the
-attitude/thrust extraction, rovers run (72)+(74).  Setpoints are held (zero-order hold) and
+(delayed) measured state (``autopilot.control.loop.companion_step``, the same code the MAVLink
+companion runs).  Setpoints are held (zero-order hold) and
 delivered ``delay_steps`` later; measurements are ``delay_steps`` old.  Vehicles are ordered so a
 leader's index is below its followers'.
 
@@ -19,42 +18,19 @@ import numpy as np
 
 from autopilot.control._jit import jit
 from autopilot.control.attitude import attitude_smc
-from autopilot.control.formation import (
-    REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, REF_YAW_RATE, formation_reference,
+from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
+from autopilot.control.loop import (
+    KIND_QUAD, M_EUL, M_N, M_POS, M_RATE, M_SPEED, M_VEL, MET_N, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED,
+    SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step,
 )
-from autopilot.control.pid import pid_cascade
-from autopilot.control.position import position_smc, thrust_attitude
-from autopilot.control.smc import STATE_D_HAT
-from autopilot.control.ugv import ugv_control
-
 from autopilot.control.params import QUAD_ROTOR_MAX
+from autopilot.control.smc import STATE_D_HAT
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
-from .physics import ACT_N, ACT_OMEGA_R, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix, quad_step, rover_step
-
-KIND_QUAD = 0
-KIND_ROVER = 1
-
-CTRL_SMC = 0
-CTRL_PID = 1
-
-# Setpoint vector (what crosses the link to the vehicle).
-SP_ROLL = 0
-SP_PITCH = 1
-SP_YAW = 2
-SP_THRUST = 3  # normalised; rover: u_r
-SP_U1 = 4  # N (not sent; kept for metrics); rover: omega_r
-SP_N = 5
-SP_ROVER_SPEED = SP_THRUST
-SP_ROVER_YAW_RATE = SP_U1
-
-# Measured state vector common to quads and rovers (what crosses the link from the vehicle).
-M_POS = 0
-M_VEL = 3
-M_EUL = 6
-M_RATE = 9
-M_SPEED = 12  # rover forward speed
-M_N = 13
+from .physics import (
+    ACT_N, ACT_OMEGA_R, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix,
+    quad_step, rover_step,
+)
 
 # Log vector.
 L_POS = 0
@@ -66,11 +42,6 @@ L_SP = 15  # SP_N entries
 L_D_HAT = L_SP + SP_N  # x, y
 L_DIST = L_D_HAT + 2  # x, y
 L_N = L_DIST + 2
-
-# Metric accumulators.
-MET_THRUST_TV = 0
-MET_TILT_TV = 1
-MET_N = 2
 
 
 @jit
@@ -119,10 +90,7 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every,
     sp_rate = scratch[1, 0:3]
     sp_eul = scratch[2, 0:3]
     moment = scratch[3, 0:3]
-    acc = scratch[4, 0:3]
-    att_out = scratch[5, 0:3]
-    ugv_out = scratch[6, 0:2]
-    dist_r = scratch[7, 0:3]
+    dist_r = scratch[4, 0:3]
     for i in range(3):
         zero3[i] = 0.0
         sp_rate[i] = 0.0
@@ -133,55 +101,11 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every,
             _measure(kind[v], kidx[v], quad_x, rover_x, rover_params, meas_hist[v, slot])
         # 2. companion loops on measurements delay_steps old
         if step % ctrl_every == 0:
-            k_ctrl = step // ctrl_every
             old = (step - delay_steps) % hist_len if step >= delay_steps else 0
-            for v in range(n_v):
-                meas = meas_hist[v, old]
-                ref = cur_ref[v]
-                if leader[v] < 0:
-                    table = traj_tables[traj_index[v]]
-                    row = min(k_ctrl, table.shape[0] - 1)
-                    for i in range(REF_N):
-                        ref[i] = table[row, i]
-                else:
-                    lm = meas_hist[leader[v], old]
-                    formation_reference(
-                        lm[M_POS:M_POS + 3], lm[M_VEL:M_VEL + 3], cur_ref[leader[v], REF_ACC:REF_ACC + 3], lm[M_EUL + 2],
-                        lm[M_RATE + 2], cur_ref[leader[v], REF_YAW_ACC], form_offset[v], form_state[v],
-                        form_gains[v], ctrl_every * dt, True, ref,
-                    )
-                sp = sp_hist[v, slot]
-                if kind[v] == KIND_QUAD:
-                    q = kidx[v]
-                    if ctrl_kind[v] == CTRL_PID:
-                        pid_cascade(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3],
-                                    ref[REF_VEL:REF_VEL + 3], ref[REF_ACC:REF_ACC + 3], pid_state[q],
-                                    pid_gains[q], ctrl_every * dt, True, acc)
-                    else:
-                        position_smc(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3],
-                                     ref[REF_VEL:REF_VEL + 3], ref[REF_ACC:REF_ACC + 3], pos_state[q],
-                                     pos_gains[q], ctrl_every * dt, True, acc)
-                    for i in range(3):
-                        cmd_acc[v, i] = acc[i]
-                    u1 = thrust_attitude(acc, meas[M_EUL + 2], quad_nominal[q], limits[q], att_out)
-                    prev = sp_now[v]
-                    if step > 0:
-                        metrics[v, MET_THRUST_TV] += abs(u1 - prev[SP_U1])
-                        metrics[v, MET_TILT_TV] += abs(att_out[0] - prev[SP_ROLL]) + abs(att_out[1] - prev[SP_PITCH])
-                    prev[SP_ROLL] = att_out[0]
-                    prev[SP_PITCH] = att_out[1]
-                    prev[SP_YAW] = ref[REF_YAW]
-                    prev[SP_THRUST] = att_out[2]
-                    prev[SP_U1] = u1
-                else:
-                    r = kidx[v]
-                    ugv_control(meas[M_POS:M_POS + 2], meas[M_EUL + 2], meas[M_SPEED], meas[M_RATE + 2],
-                                ref[REF_POS:REF_POS + 2], ref[REF_VEL:REF_VEL + 2], rover_state[r],
-                                rover_params[r], rover_gains[r], ctrl_every * dt, True, ugv_out)
-                    for i in range(3):
-                        cmd_acc[v, i] = 0.0
-                    sp_now[v, SP_ROVER_SPEED] = ugv_out[0]
-                    sp_now[v, SP_ROVER_YAW_RATE] = ugv_out[1]
+            companion_step(step // ctrl_every, ctrl_every * dt, kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
+                           meas_hist[:, old], quad_nominal, pos_gains, pos_state, pid_gains, pid_state, limits,
+                           rover_params, rover_gains, rover_state, form_offset, form_gains, form_state,
+                           cur_ref, cmd_acc, sp_now, metrics, scratch[5:7, 0:3])
         # 3. setpoints enter the link (zero-order hold) and leave it delay_steps later
         for v in range(n_v):
             for i in range(SP_N):
@@ -212,14 +136,14 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every,
             if row < log.shape[0]:
                 for v in range(n_v):
                     lg = log[row, v]
-                    _measure(kind[v], kidx[v], quad_x, rover_x, rover_params, scratch[8])
+                    _measure(kind[v], kidx[v], quad_x, rover_x, rover_params, scratch[7])
                     # The reference was computed at the last loop time; carry it to the log time
                     # with its own derivatives so errors compare like with like.
                     age = (step + 1 - (step // ctrl_every) * ctrl_every) * dt
                     for i in range(3):
-                        lg[L_POS + i] = scratch[8, M_POS + i]
-                        lg[L_VEL + i] = scratch[8, M_VEL + i]
-                        lg[L_EUL + i] = scratch[8, M_EUL + i]
+                        lg[L_POS + i] = scratch[7, M_POS + i]
+                        lg[L_VEL + i] = scratch[7, M_VEL + i]
+                        lg[L_EUL + i] = scratch[7, M_EUL + i]
                         lg[L_REF_POS + i] = (cur_ref[v, REF_POS + i] + cur_ref[v, REF_VEL + i] * age
                                              + 0.5 * cur_ref[v, REF_ACC + i] * age * age)
                         lg[L_REF_VEL + i] = cur_ref[v, REF_VEL + i] + cur_ref[v, REF_ACC + i] * age
@@ -248,4 +172,4 @@ class KernelArrays:
         self.log = np.zeros((n_log, n_vehicles, L_N))
         self.act = np.zeros((max(n_quads, 1), ACT_N))
         self.work = np.zeros((5, max(Q_N, R_N)))
-        self.scratch = np.zeros((9, M_N))
+        self.scratch = np.zeros((8, M_N))

@@ -23,7 +23,8 @@ _ROOT = Path(__file__).resolve().parents[2]
 JIT_SOURCES = (
     "autopilot/control/smc.py", "autopilot/control/params.py", "autopilot/control/attitude.py",
     "autopilot/control/position.py", "autopilot/control/pid.py", "autopilot/control/formation.py",
-    "autopilot/control/ugv.py", "sitl/physics.py", "sitl/kernel.py",
+    "autopilot/control/ugv.py", "autopilot/control/loop.py", "sitl/physics.py", "sitl/kernel.py",
+    "sitl/vehicle_model.py",
 )
 
 

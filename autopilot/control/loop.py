@@ -1,0 +1,104 @@
+"""One step of the companion's loops for every vehicle of a mission: shared by fly and simulate.
+
+``companion_step`` takes the measured state of all vehicles (one ``M_*`` row each) and produces
+their setpoints (one ``SP_*`` row each): leaders read their reference table, followers run the
+formation governor on their leader's measured state, quadrotors run the position SMC (ANSTS or
+AST, by their gains) or the PID cascade and the attitude/thrust extraction, rovers run (72)+(74).
+Vehicles are ordered so that a leader's index is below its followers'.  The in-process kernel
+(sitl/kernel.py) and the MAVLink companion (autopilot/companion) call this same function, so what
+`simulate` predicts is what `fly` commands.
+"""
+
+from __future__ import annotations
+
+from ._jit import jit
+from .formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, formation_reference
+from .pid import pid_cascade
+from .position import position_smc, thrust_attitude
+from .ugv import ugv_control
+
+KIND_QUAD = 0
+KIND_ROVER = 1
+
+CTRL_SMC = 0
+CTRL_PID = 1
+
+# Measured state of one vehicle (what crosses the link from the vehicle).
+M_POS = 0  # NED position, 3 entries
+M_VEL = 3  # NED velocity (rover: of its controlled point)
+M_EUL = 6  # roll, pitch, yaw
+M_RATE = 9  # Euler rates
+M_SPEED = 12  # rover forward speed
+M_N = 13
+
+# Setpoint of one vehicle (what crosses the link to the vehicle).
+SP_ROLL = 0
+SP_PITCH = 1
+SP_YAW = 2
+SP_THRUST = 3  # normalised; rover: u_r
+SP_U1 = 4  # N (not sent; kept for metrics); rover: omega_r
+SP_N = 5
+SP_ROVER_SPEED = SP_THRUST
+SP_ROVER_YAW_RATE = SP_U1
+
+# Accumulated command variation of one vehicle.
+MET_THRUST_TV = 0
+MET_TILT_TV = 1
+MET_N = 2
+
+
+@jit
+def companion_step(k_ctrl, dt_ctrl, kind, kidx, leader, ctrl_kind, traj_index, traj_tables, meas,
+                   quad_nominal, pos_gains, pos_state, pid_gains, pid_state, limits,
+                   rover_params, rover_gains, rover_state, form_offset, form_gains, form_state,
+                   cur_ref, cmd_acc, sp_now, variation, scratch):
+    """Loop step ``k_ctrl`` (time ``k_ctrl * dt_ctrl``); updates references, states and setpoints.
+
+    ``meas``: (n_vehicles, M_N); ``cur_ref``: (n_vehicles, REF_N) out; ``sp_now``: (n_vehicles, SP_N)
+    in (previous setpoints, for the variation metrics) and out; ``scratch``: (2, 3).
+    """
+    acc = scratch[0]
+    att_out = scratch[1]
+    for v in range(kind.shape[0]):
+        m = meas[v]
+        ref = cur_ref[v]
+        if leader[v] < 0:
+            table = traj_tables[traj_index[v]]
+            row = min(max(k_ctrl, 0), table.shape[0] - 1)
+            for i in range(REF_N):
+                ref[i] = table[row, i]
+        else:
+            lm = meas[leader[v]]
+            formation_reference(
+                lm[M_POS:M_POS + 3], lm[M_VEL:M_VEL + 3], cur_ref[leader[v], REF_ACC:REF_ACC + 3], lm[M_EUL + 2],
+                lm[M_RATE + 2], cur_ref[leader[v], REF_YAW_ACC], form_offset[v], form_state[v], form_gains[v],
+                dt_ctrl, True, ref,
+            )
+        sp = sp_now[v]
+        if kind[v] == KIND_QUAD:
+            q = kidx[v]
+            if ctrl_kind[v] == CTRL_PID:
+                pid_cascade(m[M_POS:M_POS + 3], m[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
+                            ref[REF_ACC:REF_ACC + 3], pid_state[q], pid_gains[q], dt_ctrl, True, acc)
+            else:
+                position_smc(m[M_POS:M_POS + 3], m[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
+                             ref[REF_ACC:REF_ACC + 3], pos_state[q], pos_gains[q], dt_ctrl, True, acc)
+            for i in range(3):
+                cmd_acc[v, i] = acc[i]
+            u1 = thrust_attitude(acc, m[M_EUL + 2], quad_nominal[q], limits[q], att_out)
+            if k_ctrl > 0:
+                variation[v, MET_THRUST_TV] += abs(u1 - sp[SP_U1])
+                variation[v, MET_TILT_TV] += abs(att_out[0] - sp[SP_ROLL]) + abs(att_out[1] - sp[SP_PITCH])
+            sp[SP_ROLL] = att_out[0]
+            sp[SP_PITCH] = att_out[1]
+            sp[SP_YAW] = ref[REF_YAW]
+            sp[SP_THRUST] = att_out[2]
+            sp[SP_U1] = u1
+        else:
+            r = kidx[v]
+            ugv_control(m[M_POS:M_POS + 2], m[M_EUL + 2], m[M_SPEED], m[M_RATE + 2], ref[REF_POS:REF_POS + 2],
+                        ref[REF_VEL:REF_VEL + 2], rover_state[r], rover_params[r], rover_gains[r], dt_ctrl, True, acc)
+            for i in range(3):
+                cmd_acc[v, i] = 0.0
+            sp[SP_ROVER_SPEED] = acc[0]
+            sp[SP_ROVER_YAW_RATE] = acc[1]
