@@ -1,6 +1,7 @@
 """In-process simulation of a mission: plant, onboard loops and companion loops, no MAVLink.
 
-``simulate(mission, controller=..., gains=..., rate_hz=..., delay_ms=...)`` builds the kernel
+``simulate(mission, controller=..., gains=..., rate_hz=..., delay_ms=...)`` builds the companion's
+loops (``autopilot.formation_loop.FormationLoop``, the same arrays `fly` uses) and the plant's
 arrays from the mission, runs ``kernel.run_chunk`` one simulated second at a time (so a progress
 callback can report), and returns a ``SimResult`` with a 100 Hz log of every vehicle.
 """
@@ -14,11 +15,11 @@ from typing import Callable
 import numpy as np
 
 from autopilot.control import loop as C
-from autopilot.control.formation import REF_VEL, formation_init
+from autopilot.control.formation import REF_VEL
 from autopilot.control.params import QuadParams
-from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX
 from autopilot.control.smc import STATE_N
-from autopilot.control.ugv import UGV_N, UGV_STATE_N, UGV_THETA
+from autopilot.control.ugv import UGV_N, UGV_THETA
+from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission, start_positions
 
 from . import kernel as K
@@ -83,111 +84,69 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     ctrl_every = max(1, int(round(PHYSICS_HZ / rate_hz)))
     delay_steps = int(round(delay_ms * PHYSICS_HZ / 1000.0))
     log_every = max(1, int(round(PHYSICS_HZ / LOG_HZ)))
-    gain_set = mission.gain_set(gains)
-
-    vehicles = mission.ordered_vehicles()
-    index = {v.name: i for i, v in enumerate(vehicles)}
+    loop = FormationLoop.from_mission(mission, controller=controller, gains=gains,
+                                      rate_hz=PHYSICS_HZ / ctrl_every)
+    vehicles = loop.vehicles
     kinds = [v.type for v in vehicles]
     n_v = len(vehicles)
-    quads = [i for i, k in enumerate(kinds) if k == "quad"]
     rovers = [i for i, k in enumerate(kinds) if k == "rover"]
-    kidx = np.array([quads.index(i) if k == "quad" else rovers.index(i) for i, k in enumerate(kinds)], dtype=np.int64)
-    kind = np.array([C.KIND_QUAD if k == "quad" else C.KIND_ROVER for k in kinds], dtype=np.int64)
-    leader = np.array([index[v.follow] if v.follow else -1 for v in vehicles], dtype=np.int64)
-    ctrl_kind = np.full(n_v, C.CTRL_PID if controller == "pid" else C.CTRL_SMC, dtype=np.int64)
-
-    # Reference tables of the vehicles that fly their own trajectory, sampled at the loop times.
-    n_ctrl = n_steps // ctrl_every + 2
-    loop_times = np.arange(n_ctrl) * ctrl_every * dt
-    trajectories = {v.name: mission.trajectory_for(v) for v in vehicles}
-    own = [name for name, tr in trajectories.items() if tr is not None]
-    traj_tables = np.stack([trajectories[name].evaluate(loop_times).table() for name in own])
-    traj_index = np.array([own.index(v.name) if v.name in own else -1 for v in vehicles], dtype=np.int64)
-
-    nq, nr = len(quads), len(rovers)
+    nq, nr = n_v - len(rovers), len(rovers)
     arr = K.KernelArrays(nq, nr, n_v, n_steps, delay_steps + 2, n_steps // log_every + 1)
+    arr.sp_now[:] = loop.sp
     airframe: QuadParams = mission.airframe
-    nominal = airframe.model_vector()
     plant = (airframe.model_vector(mission.plant.a_scale, mission.plant.b_scale)
-             if mission.plant.parametric_uncertainty else nominal)
+             if mission.plant.parametric_uncertainty else airframe.model_vector())
     quad_plant = np.tile(plant, (nq, 1))
-    quad_nominal = np.tile(nominal, (nq, 1))
     quad_ground = np.full(nq, mission.plant.ground_down_m if mission.plant.ground else np.inf)
-    position_gains = gain_set.position.linear() if controller == "ast" else gain_set.position
-    att_gains = np.tile(gain_set.attitude.pack(), (nq, 1, 1))
-    pos_gains = np.tile(position_gains.pack(), (nq, 1, 1))
-    pid_gains = np.tile(gain_set.pid.pack(), (nq, 1))
-    lim = np.zeros(LIM_N)
-    lim[LIM_TILT_MAX] = mission.limits.tilt_max
-    lim[LIM_THRUST_MIN] = mission.limits.thrust_min_normalized
-    lim[LIM_THRUST_MAX] = mission.limits.thrust_max_normalized
-    limits = np.tile(lim, (nq, 1))
     att_state = np.zeros((nq, 3, STATE_N))
-    pos_state = np.zeros((nq, 3, STATE_N))
-    pid_state = np.zeros((nq, 3, 2))
     quad_dist, rover_dist = _disturbance_tables(mission, nq, nr, n_steps, dt, seed)
-    rover_nominal = mission.ugv.pack()
-    rover_plant = rover_nominal.copy()
+    rover_plant = mission.ugv.pack()
     if mission.plant.parametric_uncertainty:
         rover_plant[UGV_THETA:UGV_THETA + 2] /= mission.plant.b_scale
-    rover_params = np.tile(rover_nominal, (nr, 1)) if nr else np.zeros((0, UGV_N))
     rover_plant_params = np.tile(rover_plant, (nr, 1)) if nr else np.zeros((0, UGV_N))
-    rover_gains = np.tile(gain_set.ugv.pack(), (max(nr, 1), 1))
-    rover_state = np.zeros((max(nr, 1), UGV_STATE_N))
-    form_offset = np.zeros((n_v, 3))
-    form_gains = np.tile(gain_set.formation.pack(), (n_v, 1, 1))
-    form_state = np.zeros((n_v, 9))
 
+    # Airborne quads start in their slots moving with their reference (no velocity step at t = 0).
     starts = start_positions(mission)
-    # Airborne quads start moving with their reference (no velocity step at t = 0); resting ones at rest.
     for i, v in enumerate(vehicles):
         pos, yaw = starts[v.name]
-        root = v
-        while root.follow is not None:
-            root = mission.vehicle(root.follow)
+        k = loop.kidx[i]
         if kinds[i] == "quad":
-            x = arr.quad_x[kidx[i]]
+            x = arr.quad_x[k]
             x[Q_POS:Q_POS + 3] = pos
             x[Q_EUL + 2] = yaw
             if not (mission.plant.ground and pos[2] >= mission.plant.ground_down_m):
-                x[Q_VEL:Q_VEL + 3] = traj_tables[own.index(root.name), 0, REF_VEL:REF_VEL + 3]
-            arr.sp_now[i, C.SP_THRUST] = airframe.hover_thrust_normalized
-            arr.sp_now[i, C.SP_U1] = airframe.mass * airframe.gravity
-            arr.sp_now[i, C.SP_YAW] = yaw
+                x[Q_VEL:Q_VEL + 3] = loop.reference_at_start(i)[REF_VEL:REF_VEL + 3]
         else:
-            x = arr.rover_x[kidx[i]]
+            x = arr.rover_x[k]
             x[R_X], x[R_Y], x[R_HEADING] = pos[0], pos[1], yaw
-    for i, v in enumerate(vehicles):
-        if v.follow is not None:
-            form_offset[i] = v.offset_m
-            lp, lyaw = starts[v.follow]
-            pos, yaw = starts[v.name]
-            formation_init(np.array(lp), lyaw, np.array(pos), yaw, form_state[i])
-
-    # Row 0 of the log: the initial state.
+    meas0 = np.zeros((n_v, C.M_N))
     for i in range(n_v):
-        K._measure(kind[i], kidx[i], arr.quad_x, arr.rover_x, rover_params, arr.scratch[7])
-        arr.log[0, i, K.L_POS:K.L_POS + 3] = arr.scratch[7, C.M_POS:C.M_POS + 3]
-        arr.log[0, i, K.L_EUL:K.L_EUL + 3] = arr.scratch[7, C.M_EUL:C.M_EUL + 3]
-        arr.log[0, i, K.L_REF_POS:K.L_REF_POS + 3] = arr.scratch[7, C.M_POS:C.M_POS + 3]
-        arr.log[0, i, K.L_SP:K.L_SP + C.SP_N] = arr.sp_now[i]
+        K._measure(loop.kind[i], loop.kidx[i], arr.quad_x, arr.rover_x, loop.rover_params, meas0[i])
+    loop.start(meas0)
+    arr.sp_now[:] = loop.sp
+    # Row 0 of the log: the initial state.
+    arr.log[0, :, K.L_POS:K.L_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
+    arr.log[0, :, K.L_EUL:K.L_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
+    arr.log[0, :, K.L_REF_POS:K.L_REF_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
+    arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = arr.sp_now
 
     chunk = int(PHYSICS_HZ)
     wall0 = time.perf_counter()
     for step0 in range(0, n_steps, chunk):
         n = min(chunk, n_steps - step0)
         K.run_chunk(step0, n, dt, ctrl_every, delay_steps, log_every,
-                    kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
-                    arr.quad_x, quad_plant, quad_nominal, quad_dist, quad_ground, att_gains, att_state,
-                    pos_gains, pos_state, pid_gains, pid_state, limits,
-                    arr.rover_x, rover_params, rover_plant_params, rover_gains, rover_state, rover_dist,
-                    form_offset, form_gains, form_state,
+                    loop.kind, loop.kidx, loop.leader, loop.ctrl_kind, loop.traj_index, loop.traj_tables,
+                    arr.quad_x, quad_plant, loop.quad_nominal, quad_dist, quad_ground, loop.att_gains, att_state,
+                    loop.pos_gains, loop.pos_state, loop.pid_gains, loop.pid_state, loop.limits,
+                    arr.rover_x, loop.rover_params, rover_plant_params, loop.rover_gains, loop.rover_state, rover_dist,
+                    loop.form_offset, loop.form_gains, loop.form_state,
                     arr.meas_hist, arr.sp_hist, arr.sp_now, arr.cur_ref, arr.cmd_acc, arr.metrics, arr.log,
                     arr.act, arr.work, arr.scratch)
         if progress is not None:
             progress((step0 + n) * dt)
     wall = time.perf_counter() - wall0
     log = arr.log
+    rovers = [i for i, k in enumerate(kinds) if k == "rover"]
     for i in rovers:  # a rover has no altitude reference: its z error is defined as 0
         log[:, i, K.L_REF_POS + 2] = log[:, i, K.L_POS + 2]
     return SimResult(
