@@ -47,7 +47,7 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
 
 
 def run_simulation(mission: Mission, controllers: list[str], *, gains: str | None, rate_hz: float | None,
-                   delay_ms: float, seed: int | None, console: Console,
+                   delay_ms: float, seed: int | None, console: Console, compensate_delay: bool = False,
                    show_progress: bool = True) -> tuple[dict[str, dict], dict[str, list[VehicleTrace]], dict[str, SimResult]]:
     results, runs, raw = {}, {}, {}
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]:.1f} s"),
@@ -55,6 +55,7 @@ def run_simulation(mission: Mission, controllers: list[str], *, gains: str | Non
         for c in controllers:
             task = progress.add_task(f"simulate {c}", total=mission.duration_s, t=0.0)
             res = simulate(mission, controller=c, gains=gains, rate_hz=rate_hz, delay_ms=delay_ms, seed=seed,
+                           predict_horizon_s=delay_ms / 1000.0 if compensate_delay else 0.0,
                            progress=lambda t, task=task: progress.update(task, completed=t, t=t))
             traces = traces_from_result(res)
             results[c] = controller_metrics(traces, mission.report.at_s, mission.disturbance.onset_s,
@@ -71,6 +72,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
     p.add_argument("--rate", type=float, metavar="HZ", help="companion loop rate, 1..1000 Hz (default 1000)")
     p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="link delay of state and setpoints")
+    p.add_argument("--compensate-delay", action="store_true",
+                   help="predict each measured state forward over the delay (as `fly` does)")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
     p.add_argument("--seed", type=int, help="random seed (default: the mission's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -86,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
     controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller or mission.controller.kind]
     rate = args.rate if args.rate is not None else 1000.0
     results, runs, raw = run_simulation(mission, controllers, gains=args.gains, rate_hz=rate, delay_ms=args.delay_ms,
-                                        seed=args.seed, console=console, show_progress=console.is_terminal)
+                                        seed=args.seed, console=console, show_progress=console.is_terminal,
+                                        compensate_delay=args.compensate_delay)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     gains = args.gains or mission.controller.gains
@@ -95,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "
                       f"({res.realtime_factor:.0f}x real time), loop rate {res.rate_hz:g} Hz, delay {res.delay_ms:g} ms")
     write_metrics(out / "metrics.json", mission.name, results,
-                  {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms})
+                  {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
+                   "delay_compensation": args.compensate_delay})
     console.print(f"wrote {out / 'metrics.json'}")
     if not args.no_plots:
         files = write_plots(out, mission.name, runs, mission.disturbance.onset_s)

@@ -1,6 +1,7 @@
 """In-process simulation of a mission: plant, onboard loops and companion loops, no MAVLink.
 
-``simulate(mission, controller=..., gains=..., rate_hz=..., delay_ms=...)`` builds the companion's
+``simulate(mission, controller=..., gains=..., rate_hz=..., delay_ms=..., predict_horizon_s=...)``
+builds the companion's
 loops (``autopilot.formation_loop.FormationLoop``, the same arrays `fly` uses) and the plant's
 arrays from the mission, runs ``kernel.run_chunk`` one simulated second at a time (so a progress
 callback can report), and returns a ``SimResult`` with a 100 Hz log of every vehicle.
@@ -74,7 +75,7 @@ def _disturbance_tables(mission: Mission, n_quads: int, n_rovers: int, n_steps: 
 
 def simulate(mission: Mission, *, controller: str | None = None, gains: str | None = None,
              rate_hz: float | None = None, delay_ms: float = 0.0, seed: int | None = None,
-             progress: Callable[[float], None] | None = None) -> SimResult:
+             predict_horizon_s: float = 0.0, progress: Callable[[float], None] | None = None) -> SimResult:
     controller = controller or mission.controller.kind
     gains = gains or mission.controller.gains
     rate_hz = float(rate_hz or mission.controller.rate_hz)
@@ -134,13 +135,13 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     wall0 = time.perf_counter()
     for step0 in range(0, n_steps, chunk):
         n = min(chunk, n_steps - step0)
-        K.run_chunk(step0, n, dt, ctrl_every, delay_steps, log_every,
+        K.run_chunk(step0, n, dt, ctrl_every, delay_steps, log_every, predict_horizon_s,
                     loop.kind, loop.kidx, loop.leader, loop.ctrl_kind, loop.traj_index, loop.traj_tables,
                     arr.quad_x, quad_plant, loop.quad_nominal, quad_dist, quad_ground, loop.att_gains, att_state,
                     loop.pos_gains, loop.pos_state, loop.pid_gains, loop.pid_state, loop.limits,
                     arr.rover_x, loop.rover_params, rover_plant_params, loop.rover_gains, loop.rover_state, rover_dist,
                     loop.form_offset, loop.form_gains, loop.form_state,
-                    arr.meas_hist, arr.sp_hist, arr.sp_now, arr.cur_ref, arr.cmd_acc, arr.metrics, arr.log,
+                    arr.meas_hist, arr.predicted, arr.sp_hist, arr.sp_now, arr.cur_ref, arr.cmd_acc, arr.metrics, arr.log,
                     arr.act, arr.work, arr.scratch)
         if progress is not None:
             progress((step0 + n) * dt)

@@ -21,7 +21,7 @@ from autopilot.control.attitude import attitude_smc
 from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
 from autopilot.control.loop import (
     KIND_QUAD, M_EUL, M_N, M_POS, M_RATE, M_SPEED, M_VEL, MET_N, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED,
-    SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step,
+    SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step, predict_measurements,
 )
 from autopilot.control.params import QUAD_ROTOR_MAX
 from autopilot.control.smc import STATE_D_HAT
@@ -76,13 +76,13 @@ def _measure(kind, kidx, quad_x, rover_x, rover_params, out):
 
 
 @jit
-def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every,
+def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_horizon,
               kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
               quad_x, quad_plant, quad_nominal, quad_dist, quad_ground, att_gains, att_state,
               pos_gains, pos_state, pid_gains, pid_state, limits,
               rover_x, rover_params, rover_plant, rover_gains, rover_state, rover_dist,
               form_offset, form_gains, form_state,
-              meas_hist, sp_hist, sp_now, cur_ref, cmd_acc, metrics, log, act, work, scratch):
+              meas_hist, predicted, sp_hist, sp_now, cur_ref, cmd_acc, metrics, log, act, work, scratch):
     """Advance the scenario from physics step ``step0`` by ``n_steps`` (see module docstring)."""
     n_v = kind.shape[0]
     hist_len = meas_hist.shape[1]
@@ -102,8 +102,13 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every,
         # 2. companion loops on measurements delay_steps old
         if step % ctrl_every == 0:
             old = (step - delay_steps) % hist_len if step >= delay_steps else 0
+            if predict_horizon > 0.0:
+                predict_measurements(meas_hist[:, old], cmd_acc, predict_horizon, predicted)
+                meas = predicted
+            else:
+                meas = meas_hist[:, old]
             companion_step(step // ctrl_every, ctrl_every * dt, kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
-                           meas_hist[:, old], quad_nominal, pos_gains, pos_state, pid_gains, pid_state, limits,
+                           meas, quad_nominal, pos_gains, pos_state, pid_gains, pid_state, limits,
                            rover_params, rover_gains, rover_state, form_offset, form_gains, form_state,
                            cur_ref, cmd_acc, sp_now, metrics, scratch[5:7, 0:3])
         # 3. setpoints enter the link (zero-order hold) and leave it delay_steps later
@@ -164,6 +169,7 @@ class KernelArrays:
         self.quad_x = np.zeros((n_quads, Q_N))
         self.rover_x = np.zeros((n_rovers, R_N))
         self.meas_hist = np.zeros((n_vehicles, hist_len, M_N))
+        self.predicted = np.zeros((n_vehicles, M_N))
         self.sp_hist = np.zeros((n_vehicles, hist_len, SP_N))
         self.sp_now = np.zeros((n_vehicles, SP_N))
         self.cur_ref = np.zeros((n_vehicles, REF_N))

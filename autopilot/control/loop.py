@@ -102,3 +102,21 @@ def companion_step(k_ctrl, dt_ctrl, kind, kidx, leader, ctrl_kind, traj_index, t
                 cmd_acc[v, i] = 0.0
             sp[SP_ROVER_SPEED] = acc[0]
             sp[SP_ROVER_YAW_RATE] = acc[1]
+
+
+@jit
+def predict_measurements(meas, cmd_acc, horizon, out):
+    """Carry every vehicle's measured state ``horizon`` seconds forward (delay compensation).
+
+    Constant-acceleration prediction with the acceleration last commanded (the setpoints already
+    sent): ``p + v h + a h^2 / 2``, ``v + a h``, heading advanced by its rate.  ``horizon`` is the
+    measurement's age plus the time until the next setpoint takes effect.
+    """
+    for v in range(meas.shape[0]):
+        for i in range(M_N):
+            out[v, i] = meas[v, i]
+        for i in range(3):
+            a = cmd_acc[v, i]
+            out[v, M_POS + i] = meas[v, M_POS + i] + meas[v, M_VEL + i] * horizon + 0.5 * a * horizon * horizon
+            out[v, M_VEL + i] = meas[v, M_VEL + i] + a * horizon
+        out[v, M_EUL + 2] = meas[v, M_EUL + 2] + meas[v, M_RATE + 2] * horizon

@@ -290,7 +290,7 @@ class UgvParams:
     theta: tuple[float, float, float, float, float, float] = (
         0.24089, 0.2424, -0.00093603, 0.99629, -0.0037256, 1.0915,
     )
-    point_offset: float = 0.15  # m, "a": the controlled point ahead of the wheel axle
+    point_offset: float = 0.5  # m, "a": the controlled point ahead of the wheel axle (docs/control.md)
     speed_max: float = 1.0e3  # m/s on the reference input u_r (the paper sets none)
     yaw_rate_max: float = 1.0e3  # rad/s on omega_r
 

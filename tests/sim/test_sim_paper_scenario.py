@@ -87,3 +87,12 @@ def test_simulation_is_deterministic():
     a = simulate(MISSION, controller="ansts", gains="paper", rate_hz=100.0)
     b = simulate(MISSION, controller="ansts", gains="paper", rate_hz=100.0)
     np.testing.assert_array_equal(a.log, b.log)
+
+
+def test_delay_compensation_recovers_most_of_the_20ms_delay_cost():
+    res = simulate(MISSION, controller="ansts", gains="tuned", rate_hz=100.0, delay_ms=20.0, predict_horizon_s=0.02)
+    v = controller_metrics(traces_from_result(res), (45.0,), MISSION.disturbance.onset_s, 0.02,
+                           MISSION.duration_s)["vehicles"]
+    for name in QUADS:  # uncompensated: 12-13 cm
+        assert v[name]["max_xy_error_after_disturbance_m"] <= 0.05, v[name]
+    assert v["ugv"]["max_xy_error_after_disturbance_m"] <= 0.2, v["ugv"]
