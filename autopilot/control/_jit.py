@@ -7,8 +7,8 @@ Python, which is handy for debugging and proves the laws do not depend on the JI
 
 numba's on-disk cache is keyed by the file of each function only, so a change in a law that a
 cached kernel inlined would go unnoticed.  The cache therefore lives in a directory named by a
-hash of every source file that holds jitted code (``JIT_SOURCES``), under ``$MAVFORMATION_CACHE``
-or ``~/.cache/mavformation``.
+hash of every source file of the folders that hold jitted code (``JIT_SOURCE_DIRS``), under
+``$MAVFORMATION_CACHE`` or ``~/.cache/mavformation``.
 """
 
 from __future__ import annotations
@@ -20,19 +20,14 @@ from pathlib import Path
 ENABLED = os.environ.get("MAVFORMATION_NO_JIT", "") in ("", "0")
 
 _ROOT = Path(__file__).resolve().parents[2]
-JIT_SOURCES = (
-    "autopilot/control/smc.py", "autopilot/control/params.py", "autopilot/control/attitude.py",
-    "autopilot/control/position.py", "autopilot/control/pid.py", "autopilot/control/formation.py",
-    "autopilot/control/ugv.py", "autopilot/control/loop.py", "sitl/physics.py", "sitl/kernel.py",
-    "sitl/vehicle_model.py",
-)
+JIT_SOURCE_DIRS = ("autopilot/control", "sitl")  # every module that holds jitted code lives here
 
 
 def _cache_dir() -> str:
     digest = hashlib.sha256()
-    for rel in JIT_SOURCES:
-        path = _ROOT / rel
-        if path.exists():
+    for folder in JIT_SOURCE_DIRS:
+        for path in sorted((_ROOT / folder).glob("*.py")):
+            digest.update(path.name.encode())
             digest.update(path.read_bytes())
     base = os.environ.get("MAVFORMATION_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "mavformation")
     return os.path.join(base, "numba-" + digest.hexdigest()[:16])
