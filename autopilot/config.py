@@ -59,14 +59,14 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
         args = get_args(tp)
         if value is None and type(None) in args:
             return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
+        options = [arg for arg in args if arg is not type(None)]
+        if len(options) == 1:  # "X or nothing": X's own, precise error
+            return _convert(options[0], value, where)
+        for arg in options:
             try:
                 return _convert(arg, value, where)
-            except ConfigError as exc:
-                errors.append(exc)
+            except ConfigError:
+                continue
         raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -10,6 +10,7 @@ status 2.  The format is documented in docs/missions.md.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -19,10 +20,13 @@ from typing import Any, Literal
 from .config import ConfigError, load_dataclass
 from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
 from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
+from .inspection.planner import InspectionPlan, plan_inspection
+from .inspection.schema import InspectionConfig
 
 ControllerKind = Literal["ansts", "ast", "pid"]
 GainSetName = Literal["paper", "tuned"]
 CONTROLLERS: tuple[str, ...] = ("ansts", "ast", "pid")
+INSPECTION_HOLD_S = 2.0  # default duration of an inspection mission: its plan plus this
 
 
 class MissionError(ConfigError):
@@ -120,7 +124,15 @@ class Mission:
     report: ReportConfig = ReportConfig()
     seed: int = 0
     gains: dict[str, Any] = field(default_factory=dict)  # raw [gains] overrides, checked at load
+    inspection: InspectionConfig | None = None  # solar-park inspection (autopilot.inspection)
     source: str = ""
+
+    @functools.cached_property
+    def inspection_plan(self) -> InspectionPlan:
+        """The planned inspection (park, slots, paths) of a mission with an [inspection] section."""
+        if self.inspection is None:
+            raise MissionError(f"{self.source}: inspection: the mission has no [inspection] section")
+        return plan_inspection(self.inspection, self.vehicles, Path(self.source).parent)
 
     def gain_set(self, name: str | None = None) -> GainSet:
         """The named gain set (default: the mission's) with the mission's overrides applied."""
@@ -132,6 +144,8 @@ class Mission:
         """The reference a vehicle flies on its own; None for a follower (its reference is its slot)."""
         if vehicle.follow is not None:
             return None
+        if self.inspection is not None:
+            return self.inspection_plan.trajectory_for(vehicle.name)
         return self.trajectory.build()
 
     def vehicle(self, name: str) -> VehicleConfig:
@@ -177,8 +191,8 @@ def _validate(m: Mission, where: str) -> None:
                 raise MissionError(f"{key}.offset_m: follower {v.name!r} needs an offset (forward, right, down) in m")
         elif v.offset_m is not None:
             raise MissionError(f"{key}.offset_m: only a follower (with 'follow') takes an offset")
-        if v.type == "rover" and v.follow is None:
-            raise MissionError(f"{key}.follow: a rover must follow a leader in this version")
+        if v.type == "rover" and v.follow is None and m.inspection is None:
+            raise MissionError(f"{key}.follow: a rover must follow a leader (or drive an [[inspection.trenches]] path)")
     try:
         m.ordered_vehicles()
     except MissionError:
@@ -204,12 +218,35 @@ def parse_mission(text: str, source: str = "<mission>") -> Mission:
         raise MissionError(f"{source}: invalid TOML: {exc}") from None
     if "source" in table:
         raise MissionError(f"{source}: source: unknown key")
+    inspection = table.pop("inspection", None)  # loaded on its own, so its errors name their keys
+    if inspection is not None and "trajectory" in table:
+        raise MissionError(f"{source}: trajectory: an inspection mission's leader flies its planned path; "
+                           "remove [trajectory]")
+    duration_given = "duration_s" in table
+    if inspection is not None and not duration_given:
+        table["duration_s"] = INSPECTION_HOLD_S  # provisional: replaced by the plan's duration below
     try:
         mission = load_dataclass(Mission, {**table, "source": source})
+        if inspection is not None:
+            mission = _with_inspection(mission, inspection, duration_given)
     except ConfigError as exc:
         raise MissionError(f"{source}: {exc}") from None
     _validate(mission, source)
     return mission
+
+
+def _with_inspection(mission: Mission, table: Any, duration_given: bool) -> Mission:
+    """The mission with its [inspection] section, derived follower slots and, unless given, duration."""
+    if not isinstance(table, dict):
+        raise ConfigError(f"inspection: expected a table, got {table!r:.60}")
+    config = load_dataclass(InspectionConfig, table, "inspection")
+    plan = plan_inspection(config, mission.vehicles, Path(mission.source).parent)
+    vehicles = tuple(dataclasses.replace(v, offset_m=plan.offsets[v.name]) if v.name in plan.offsets else v
+                     for v in mission.vehicles)
+    duration = mission.duration_s if duration_given else plan.duration_s + INSPECTION_HOLD_S
+    out = dataclasses.replace(mission, inspection=config, vehicles=vehicles, duration_s=duration)
+    out.__dict__["inspection_plan"] = plan  # prime the cached_property: the same plan, already computed
+    return out
 
 
 def load_mission(path: str | Path) -> Mission:

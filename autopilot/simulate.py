@@ -18,6 +18,8 @@ from sitl import kernel as K
 from sitl.inprocess import SimResult, simulate
 
 from .errors import UserError
+from .inspection.coverage import CoverageReport, track_coverage
+from .inspection.maps import write_coverage_map
 from .metrics import VehicleTrace, controller_metrics
 from .mission import CONTROLLERS, Mission, load_mission
 from .report import print_report, write_metrics, write_plots
@@ -66,6 +68,15 @@ def run_simulation(mission: Mission, controllers: list[str], *, gains: str | Non
     return results, runs, raw
 
 
+def coverage_reports(mission: Mission, runs: dict[str, list[VehicleTrace]]) -> dict[str, CoverageReport]:
+    """Panel area imaged by the quads' flown footprints, per controller; {} without [inspection]."""
+    if mission.inspection is None:
+        return {}
+    plan = mission.inspection_plan
+    return {c: track_coverage(plan.park, plan.camera, [(tr.t, tr.pos, tr.yaw) for tr in traces if tr.kind == "quad"])
+            for c, traces in runs.items()}
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
     p.add_argument("--controller", choices=[*CONTROLLERS, "all"], help="default: the mission's")
@@ -98,11 +109,19 @@ def run(args: argparse.Namespace) -> int:
     for c, res in raw.items():
         console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "
                       f"({res.realtime_factor:.0f}x real time), loop rate {res.rate_hz:g} Hz, delay {res.delay_ms:g} ms")
-    write_metrics(out / "metrics.json", mission.name, results,
-                  {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
-                   "delay_compensation": args.compensate_delay})
+    extra = {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
+             "delay_compensation": args.compensate_delay}
+    coverage = coverage_reports(mission, runs)
+    for c, report in coverage.items():
+        console.print(f"{c}: {report.fraction:.2%} of the panel area imaged, {len(report.gaps)} gaps")
+    if coverage:
+        extra["coverage"] = {c: report.as_json() for c, report in coverage.items()}
+    write_metrics(out / "metrics.json", mission.name, results, extra)
     console.print(f"wrote {out / 'metrics.json'}")
     if not args.no_plots:
         files = write_plots(out, mission.name, runs, mission.disturbance.onset_s)
+        files += [write_coverage_map(out / f"coverage_{c}.png", mission.inspection_plan, report,
+                                     {tr.name: tr.pos[:, :2] for tr in runs[c] if tr.kind == "quad"}, mission.name)
+                  for c, report in coverage.items()]
         console.print(f"wrote {len(files)} plots to {out}/")
     return 0

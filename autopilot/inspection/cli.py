@@ -1,0 +1,69 @@
+"""`formation mission check MISSION` and `formation mission plan MISSION --out DIR`.
+
+``check`` loads the mission, checks its plan (autopilot.inspection.checks) and prints a summary;
+``plan`` checks too, then writes each vehicle's QGroundControl ``.plan``, ``plan.geojson`` and
+``plan.png``.  Errors are ``MissionError``: one line, exit status 2 (autopilot.cli).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from ..mission import MissionError, load_mission
+from .checks import SAMPLE_DT_S, PlanSummary, check_mission, nominal_references
+from .export import plan_geojson, write_plan_files
+from .maps import write_plan_map
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="action", required=True, parser_class=type(p))
+    check = sub.add_parser("check", help="validate a mission and print its plan summary")
+    check.add_argument("mission", help="mission file (TOML)")
+    plan = sub.add_parser("plan", help="write .plan files, GeoJSON and a map of an inspection mission")
+    plan.add_argument("mission", help="mission file (TOML)")
+    plan.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+
+
+def summary_table(summary: PlanSummary) -> Table:
+    table = Table(title=f"{summary.name}: plan", show_header=False)
+    table.add_column("item")
+    table.add_column("value", justify="right")
+    table.add_row("duration", f"{summary.duration_s:.1f} s")
+    for name, distance in summary.distance_m.items():
+        table.add_row(f"distance {name}", f"{distance:.1f} m")
+    sep, a, b, t = summary.min_separation
+    table.add_row("closest approach", f"{sep:.2f} m ({a}-{b} at {t:.1f} s)")
+    if summary.coverage is not None:
+        table.add_row("passes", str(summary.passes) if summary.passes else "from leader_path_file")
+        table.add_row("rows covered", f"{summary.rows_covered} of {summary.rows}")
+        table.add_row("expected coverage", f"{summary.coverage.fraction:.2%}")
+    return table
+
+
+def run(args: argparse.Namespace) -> int:
+    console = Console()
+    mission = load_mission(args.mission)
+    summary = check_mission(mission)
+    if args.action == "check":
+        console.print(summary_table(summary))
+        console.print(f"{args.mission}: ok")
+        return 0
+    if mission.inspection is None:
+        raise MissionError(f"{mission.source}: inspection: `mission plan` needs an [inspection] section")
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    refs = nominal_references(mission, np.arange(0.0, mission.duration_s + 0.5 * SAMPLE_DT_S, SAMPLE_DT_S))
+    written = write_plan_files(mission, out)
+    geojson = out / "plan.geojson"
+    geojson.write_text(json.dumps(plan_geojson(mission, refs)) + "\n", encoding="utf-8")
+    written += [geojson, write_plan_map(out / "plan.png", mission.inspection_plan, refs, mission.name)]
+    console.print(summary_table(summary))
+    for path in written:
+        console.print(f"wrote {path}")
+    return 0
