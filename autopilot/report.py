@@ -2,7 +2,8 @@
 
 Input is, per controller, a list of ``VehicleTrace`` (see autopilot.metrics); `simulate` and `fly`
 both produce that, so they report the same way.  Optional series a trace may carry in ``extra``:
-``d_hat`` (n, 2) adaptive estimates, ``disturbance`` (n, 2) the true acceleration disturbance,
+``d_hat`` (n, 2) adaptive estimates, ``compensation`` (n, 2) D̂ plus the super-twisting integral,
+``disturbance`` (n, 2) the true acceleration disturbance,
 ``roll_cmd``/``pitch_cmd`` (n,), ``thrust_cmd`` (n,).
 """
 
@@ -153,7 +154,10 @@ def write_plots(out_dir: Path, mission_name: str, runs: dict[str, list[VehicleTr
                 ax = axes[row, k]
                 for tr in runs[c]:
                     if "d_hat" in tr.extra:
-                        ax.plot(tr.t, tr.extra["d_hat"][:, k], lw=0.9, label=f"D̂ {tr.name}")
+                        line, = ax.plot(tr.t, tr.extra["d_hat"][:, k], lw=0.9, label=f"D̂ {tr.name}")
+                    if "compensation" in tr.extra:
+                        ax.plot(tr.t, tr.extra["compensation"][:, k], ":", lw=0.9, color=line.get_color(),
+                                label=f"D̂ + v {tr.name}")
                 tr0 = next(tr for tr in runs[c] if "disturbance" in tr.extra)
                 ax.plot(tr0.t, -tr0.extra["disturbance"][:, k], "k--", lw=0.8, label="-disturbance")
                 ax.set_title(f"{CONTROLLER_LABELS.get(c, c)}: adaptive estimate, {axis}")

@@ -38,6 +38,7 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
             extra["disturbance"] = lg[:, K.L_DIST:K.L_DIST + 2]
             if result.controller != "pid":
                 extra["d_hat"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2]
+                extra["compensation"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2] + lg[:, K.L_ST_V:K.L_ST_V + 2]
         traces.append(VehicleTrace(
             name=name, kind=result.kinds[i], t=result.t, pos=lg[:, K.L_POS:K.L_POS + 3],
             ref_pos=lg[:, K.L_REF_POS:K.L_REF_POS + 3], yaw=lg[:, K.L_EUL + 2],

@@ -24,7 +24,7 @@ from autopilot.control.loop import (
     SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step, predict_measurements,
 )
 from autopilot.control.params import QUAD_ROTOR_MAX
-from autopilot.control.smc import STATE_D_HAT
+from autopilot.control.smc import STATE_D_HAT, STATE_V
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
 from .physics import (
@@ -41,7 +41,8 @@ L_REF_VEL = 12
 L_SP = 15  # SP_N entries
 L_D_HAT = L_SP + SP_N  # x, y
 L_DIST = L_D_HAT + 2  # x, y
-L_N = L_DIST + 2
+L_ST_V = L_DIST + 2  # x, y: the super-twisting integral v (with D_hat, the total compensation)
+L_N = L_ST_V + 2
 
 
 @jit
@@ -158,6 +159,8 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_ho
                         q = kidx[v]
                         lg[L_D_HAT + 0] = pos_state[q, 0, STATE_D_HAT]
                         lg[L_D_HAT + 1] = pos_state[q, 1, STATE_D_HAT]
+                        lg[L_ST_V + 0] = pos_state[q, 0, STATE_V]
+                        lg[L_ST_V + 1] = pos_state[q, 1, STATE_V]
                         lg[L_DIST + 0] = quad_dist[q, min(step, quad_dist.shape[1] - 1), 0]
                         lg[L_DIST + 1] = quad_dist[q, min(step, quad_dist.shape[1] - 1), 1]
 
