@@ -1,0 +1,161 @@
+"""``formation sitl MISSION`` / ``formation sitl --vehicle quad:NAME ...``: run the bundled SITL.
+
+``add_arguments`` fills the subcommand's parser, ``run`` serves until SIGINT/SIGTERM and returns
+the exit status: 0 after a clean shutdown, 2 for a user error (one line on stderr naming the
+argument), 1 when a port cannot be bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import signal
+import sys
+from dataclasses import replace
+
+from rich.console import Console
+from rich.table import Table
+
+from autopilot.mission import MissionError, load_mission
+
+from .clock import ClockMode, NetworkLockstep, RealTime
+from .faults import Faults, LinkFaults
+from .server import Ports, SitlConfig, SitlServer, VehicleSpec, parse_vehicle_spec, specs_from_mission
+
+PROG = "formation sitl"
+
+
+class UsageError(ValueError):
+    """A bad argument; the message names it."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", nargs="?", help="mission file (TOML) whose vehicles to emulate")
+    parser.add_argument("--vehicle", action="append", default=[], metavar="KIND:NAME",
+                        help="emulate quad:NAME or rover:NAME instead of a mission's vehicles (repeatable)")
+    parser.add_argument("--speedup", type=float, default=1.0, help="real-time factor (default 1)")
+    parser.add_argument("--lockstep", action="store_true",
+                        help="network lockstep: time advances one frame per setpoint round (docs/sitl.md)")
+    parser.add_argument("--frame-ms", type=float, default=10.0, help="lockstep frame (default 10 ms)")
+    parser.add_argument("--base-port", type=int, default=14540,
+                        help="vehicle i sends to HOST:BASE_PORT+i until a peer talks (default 14540; 0: to nobody)")
+    parser.add_argument("--local-base-port", type=int, default=14580,
+                        help="vehicle i listens on LOCAL_BASE_PORT+i (default 14580)")
+    parser.add_argument("--host", default="127.0.0.1", help="default remote host (default 127.0.0.1)")
+    parser.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
+    parser.add_argument("--loss", type=float, default=0.0, help="datagram loss probability, each direction")
+    parser.add_argument("--latency-ms", type=float, default=0.0, help="added one-way latency")
+    parser.add_argument("--jitter-ms", type=float, default=0.0, help="uniform extra latency in [0, JITTER]")
+    parser.add_argument("--duplicate", type=float, default=0.0, help="datagram duplication probability")
+    parser.add_argument("--reorder", type=float, default=0.0, help="probability a datagram is overtaken")
+    parser.add_argument("--seed", type=int, default=None, help="fault RNG seed (default: the mission's, else 0)")
+
+
+def _check_port(name: str, value: int, count: int, allow_zero: bool = False) -> None:
+    if allow_zero and value == 0:
+        return
+    if not 1 <= value <= 65535 - count + 1:
+        raise UsageError(f"{name}: expected a port in 1..{65535 - count + 1} for {count} vehicle(s), got {value}")
+
+
+def _faults(args: argparse.Namespace) -> LinkFaults:
+    for flag, value in (("--loss", args.loss), ("--duplicate", args.duplicate), ("--reorder", args.reorder)):
+        if not 0.0 <= value <= 1.0:
+            raise UsageError(f"{flag}: expected a probability in [0, 1], got {value}")
+    for flag, value in (("--latency-ms", args.latency_ms), ("--jitter-ms", args.jitter_ms)):
+        if not value >= 0.0:
+            raise UsageError(f"{flag}: expected a value >= 0, got {value}")
+    return LinkFaults.both(Faults(loss=args.loss, latency_s=args.latency_ms / 1000.0, jitter_s=args.jitter_ms / 1000.0,
+                                  duplicate=args.duplicate, reorder=args.reorder))
+
+
+def _clock(args: argparse.Namespace) -> ClockMode:
+    if not args.speedup > 0.0:
+        raise UsageError(f"--speedup: expected a value > 0, got {args.speedup}")
+    if args.lockstep:
+        if args.speedup != 1.0:
+            raise UsageError("--speedup: not with --lockstep (the companion paces the simulation)")
+        if not args.frame_ms >= 1.0:
+            raise UsageError(f"--frame-ms: expected a value >= 1, got {args.frame_ms}")
+        return NetworkLockstep(frame_s=args.frame_ms / 1000.0)
+    return RealTime(args.speedup)
+
+
+def build_server(args: argparse.Namespace) -> SitlServer:
+    """The server the arguments describe; ``UsageError`` or ``MissionError`` for bad arguments."""
+    if args.mission and args.vehicle:
+        raise UsageError("--vehicle: give a mission or --vehicle options, not both")
+    if not args.mission and not args.vehicle:
+        raise UsageError("mission: give a mission file or at least one --vehicle quad:NAME / rover:NAME")
+    specs: list[VehicleSpec]
+    if args.mission:
+        mission = load_mission(args.mission)
+        specs = specs_from_mission(mission)
+        config = SitlConfig.from_mission(mission)
+    else:
+        try:
+            specs = [parse_vehicle_spec(text) for text in args.vehicle]
+        except ValueError as exc:
+            raise UsageError(f"--vehicle: {exc}") from None
+        names = [s.name for s in specs]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise UsageError(f"--vehicle: vehicle name {duplicates[0]!r} is used twice")
+        config = SitlConfig()
+    _check_port("--base-port", args.base_port, len(specs), allow_zero=True)
+    _check_port("--local-base-port", args.local_base_port, len(specs), allow_zero=True)
+    seed = args.seed if args.seed is not None else config.seed
+    ports = Ports(remote_base=args.base_port, local_base=args.local_base_port, remote_host=args.host,
+                  bind_host=args.bind)
+    return SitlServer(specs, replace(config, clock=_clock(args), ports=ports, faults=_faults(args), seed=seed))
+
+
+def print_vehicles(server: SitlServer, console: Console) -> None:
+    mode = server.config.clock
+    clock = (f"network lockstep, {mode.frame_s * 1000:g} ms frames" if isinstance(mode, NetworkLockstep)
+             else f"real time x{mode.speedup:g}" if isinstance(mode, RealTime) else "lockstep")
+    title = f"SITL: {len(server.vehicles)} vehicle(s), {clock}, listening on {server.config.ports.bind_host}"
+    table = Table(title=title)
+    for column in ("vehicle", "type", "sysid", "port", "sends to", "companion URL"):
+        table.add_column(column, overflow="fold")
+    for v in server.vehicles:
+        if v.remote is None:
+            table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), "its first peer", "-")
+        else:
+            host, port = v.remote
+            table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), f"{host}:{port}",
+                          f"udpin://0.0.0.0:{port}")
+    console.print(table)
+
+
+async def serve(server: SitlServer, console: Console) -> None:
+    """Run ``server`` until SIGINT or SIGTERM."""
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    try:
+        await server.start()
+        try:
+            print_vehicles(server, console)
+            console.print("Ctrl-C to stop.")
+            await stop.wait()
+        finally:
+            await server.stop()
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.remove_signal_handler(sig)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        server = build_server(args)
+    except (UsageError, MissionError) as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return 2
+    try:
+        asyncio.run(serve(server, Console()))
+    except OSError as exc:
+        print(f"{PROG}: cannot open the vehicle ports: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,180 @@
+"""A vehicle's UDP port: datagrams in and out, MAVLink framing, the peer, fault injection.
+
+The socket is non-blocking and read only when the server drains it at a tick (or, in network
+lockstep, when it wakes up on readable data), so nothing reaches a vehicle between ticks.  Every
+datagram is parsed on its own (MAVLink over UDP never spans datagrams): bytes that are not a
+valid packet are counted and dropped.  Replies go to the address of the last datagram that
+carried a valid packet, before that to the default remote (PX4's 14540 + i convention).
+"""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from .clock import SimClock
+from .faults import ChannelStats, FaultyChannel, LinkFaults
+
+Address = tuple[str, int]
+MAX_DATAGRAM = 65535
+
+
+@dataclass
+class LinkStats:
+    rx_datagrams: int = 0
+    rx_messages: int = 0
+    rx_bad_packets: int = 0  # runs of garbage, corrupt packets, truncated packets
+    rx_garbage_bytes: int = 0
+    rx_unknown: int = 0  # well-formed packets of a message id our dialect does not know
+    tx_datagrams: int = 0
+    tx_errors: int = 0
+    tx_unsent: int = 0  # no peer and no default remote yet, or the socket is closed
+
+
+@dataclass(frozen=True)
+class Datagram:
+    peer: Address
+    messages: tuple[Any, ...]  # the valid MAVLink messages it carried, in order
+
+
+class UdpEndpoint:
+    """One vehicle's socket bound to ``bind``, talking to ``default_remote`` (or nobody) until a peer talks."""
+
+    def __init__(self, bind: Address, default_remote: Address | None, clock: SimClock, faults: LinkFaults,
+                 seed: str) -> None:
+        self._bind = bind
+        self.default_remote = default_remote
+        self.peer: Address | None = None
+        self.stats = LinkStats()
+        self._clock = clock
+        self._seed = seed
+        self._sock: socket.socket | None = None
+        self.set_faults(faults)
+
+    # --- lifecycle -------------------------------------------------------------------------------
+
+    def open(self) -> None:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind(self._bind)
+        except OSError:
+            sock.close()
+            raise
+        sock.setblocking(False)
+        self._sock = sock
+
+    def close(self) -> None:
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+    def fileno(self) -> int:
+        assert self._sock is not None, "endpoint is not open"
+        return self._sock.fileno()
+
+    @property
+    def local_address(self) -> Address:
+        assert self._sock is not None, "endpoint is not open"
+        host, port = self._sock.getsockname()[:2]
+        return host, port
+
+    @property
+    def remote(self) -> Address | None:
+        """Where datagrams go: the last peer, else the default remote (None: nowhere yet)."""
+        return self.peer if self.peer is not None else self.default_remote
+
+    def set_faults(self, faults: LinkFaults) -> None:
+        """Replace the fault configuration; datagrams already delayed are dropped with the old channels."""
+        self.faults = faults
+        self._uplink: FaultyChannel[Datagram] = FaultyChannel(faults.uplink, f"{self._seed}:uplink")
+        self._downlink: FaultyChannel[bytes] = FaultyChannel(faults.downlink, f"{self._seed}:downlink")
+
+    # --- receiving -------------------------------------------------------------------------------
+
+    def drain(self) -> list[Datagram]:
+        """Every datagram waiting in the socket, parsed (faults not applied yet)."""
+        out: list[Datagram] = []
+        sock = self._sock
+        if sock is None:
+            return out
+        while True:
+            try:
+                data, addr = sock.recvfrom(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                return out
+            except OSError:  # e.g. an ICMP error reported on the socket: nothing to read
+                return out
+            out.append(Datagram(peer=(addr[0], addr[1]), messages=self._parse(data)))
+
+    def _parse(self, data: bytes) -> tuple[Any, ...]:
+        stats = self.stats
+        stats.rx_datagrams += 1
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        parsed = parser.parse_buffer(data) or []
+        valid = []
+        for msg in parsed:
+            if isinstance(msg, mavlink.MAVLink_bad_data):
+                stats.rx_bad_packets += 1
+                stats.rx_garbage_bytes += len(msg.data)
+            elif isinstance(msg, mavlink.MAVLink_unknown):
+                stats.rx_unknown += 1
+            else:
+                valid.append(msg)
+        leftover = parser.buf_len()
+        if leftover:
+            stats.rx_bad_packets += 1
+            stats.rx_garbage_bytes += leftover
+        stats.rx_messages += len(valid)
+        return tuple(valid)
+
+    def accept(self, datagrams: Sequence[Datagram]) -> None:
+        """Hand received datagrams to the uplink (fault injection, delay)."""
+        now = self._clock.now_us
+        for datagram in datagrams:
+            self._uplink.push(now, datagram)
+
+    def deliver(self) -> list[Datagram]:
+        """Datagrams whose delivery time has come; those with a valid packet make their sender the peer."""
+        out = self._uplink.release(self._clock.now_us)
+        for datagram in out:
+            if datagram.messages:
+                self.peer = datagram.peer
+        return out
+
+    # --- sending ---------------------------------------------------------------------------------
+
+    def write(self, data: bytes) -> None:
+        """Send one MAVLink packet (pymavlink's ``file.write``), through the downlink faults."""
+        if self.faults.downlink.active:
+            self._downlink.push(self._clock.now_us, bytes(data))
+        else:
+            self._sendto(data)
+
+    def flush(self) -> None:
+        """Send delayed datagrams whose time has come."""
+        for data in self._downlink.release(self._clock.now_us):
+            self._sendto(data)
+
+    def _sendto(self, data: bytes) -> None:
+        remote = self.remote
+        if self._sock is None or remote is None:
+            self.stats.tx_unsent += 1
+            return
+        try:
+            self._sock.sendto(data, remote)
+            self.stats.tx_datagrams += 1
+        except OSError:
+            self.stats.tx_errors += 1
+
+    @property
+    def uplink_stats(self) -> ChannelStats:
+        return self._uplink.stats
+
+    @property
+    def downlink_stats(self) -> ChannelStats:
+        return self._downlink.stats

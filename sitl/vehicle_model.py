@@ -1,0 +1,360 @@
+"""What each emulated vehicle flies: plant + onboard loops at 1 kHz, one vehicle per call.
+
+Quadrotor: an onboard control mode (``CTRL_*``) turns the setpoint vector (``SPQ_*``) into
+attitude/thrust setpoints, the attitude SMC (``attitude_smc``, gains ``GAIN_SETS['paper']`` by
+default) into moments, the '+' mixer saturates them and RK4 integrates (1)-(6) with ground contact.
+
+- ``CTRL_MOTORS_OFF``: disarmed, no thrust.  ``CTRL_IDLE``: armed on the ground, idle thrust.
+- ``CTRL_ATTITUDE``: roll/pitch/yaw setpoint + normalised thrust (U1 = thrust * 4 * rotor max,
+  so ``hover_thrust_normalized`` hovers), optional body-rate feed-forward.
+- ``CTRL_BODY_RATE``: body rates + thrust: the attitude SMC with the attitude error removed (its
+  setpoint is the measured attitude), i.e. its rate-tracking part.
+- ``CTRL_POSITION``: NED position / velocity / acceleration targets (NaN = axis not set, as PX4's
+  trajectory setpoint) through the PX4-style PID cascade (``pid_cascade``) and the attitude/thrust
+  extraction (``thrust_attitude``) at 250 Hz, with conditional-integration anti-windup and a
+  carrot that caps the approach speed to a far target; thrust is scaled by MPC_THR_HOVER as PX4 does.
+
+Rover: (70)-(71) driven by its reference inputs (u_r, omega_r).
+
+``advance_quad`` / ``advance_rover`` advance one vehicle by n physics steps in one call and
+allocate nothing; ``QuadModel`` / ``RoverModel`` own the arrays and give them names.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control._jit import jit
+from autopilot.control.attitude import attitude_smc
+from autopilot.control.params import (
+    QUAD_GRAVITY, QUAD_MASS, QUAD_ROTOR_MAX, GainSet, QuadParams, ThrustLimits, UgvParams,
+)
+from autopilot.control.pid import PID_STATE_INT, PID_XY_P, pid_cascade
+from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX, thrust_attitude
+from autopilot.control.smc import STATE_N, wrap_angle
+from autopilot.control.ugv import UGV_POINT_OFFSET
+
+from .physics import (
+    ACT_N, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix,
+    quad_step, rover_step,
+)
+from .rotation import Vector3, body_rates
+
+PHYSICS_HZ = 1000
+PHYSICS_DT = 1.0 / PHYSICS_HZ
+POSITION_LOOP_EVERY = 4  # physics steps per run of the onboard position loop (250 Hz)
+IDLE_THRUST = 0.05  # normalised thrust of armed motors on the ground
+
+CTRL_MOTORS_OFF = 0
+CTRL_IDLE = 1
+CTRL_ATTITUDE = 2
+CTRL_BODY_RATE = 3
+CTRL_POSITION = 4
+
+# Setpoint vector of a quadrotor.
+SPQ_EULER = 0  # 3: roll, pitch, yaw [rad]; in CTRL_POSITION roll/pitch are the position loop's output
+SPQ_RATE = 3  # 3: body rates p, q, r [rad/s]: the setpoint in CTRL_BODY_RATE, feed-forward in CTRL_ATTITUDE
+SPQ_THRUST = 6  # normalised collective thrust; the position loop's output in CTRL_POSITION
+SPQ_POS = 7  # 3: NED position target [m], NaN = free
+SPQ_VEL = 10  # 3: NED velocity target [m/s], NaN = not set
+SPQ_ACC = 13  # 3: NED acceleration feed-forward [m/s^2], NaN = not set
+SPQ_YAW_RATE = 16  # [rad/s], integrated into the yaw setpoint in CTRL_POSITION
+SPQ_HOVER_THRUST = 17  # MPC_THR_HOVER
+SPQ_XY_SPEED_MAX = 18  # MPC_XY_VEL_MAX [m/s]: approach speed to a far position target
+SPQ_N = 19
+
+
+@jit
+def _euler_rates(euler, p, q, r, out):
+    """ZYX Euler-angle rates of the body rates (p, q, r) at attitude ``euler``."""
+    s_r = math.sin(euler[0])
+    c_r = math.cos(euler[0])
+    c_p = max(math.cos(euler[1]), 1e-3)
+    t_p = math.sin(euler[1]) / c_p
+    a = q * s_r + r * c_r
+    out[0] = p + a * t_p
+    out[1] = q * c_r - r * s_r
+    out[2] = a / c_p
+
+
+@jit
+def _position_loop(x, sp, pid_state, pid_gains, nominal, limits, dt, adapt, scratch):
+    """Writes the roll/pitch/thrust setpoints that track the position-mode targets of ``sp``.
+
+    The velocity integrators do not integrate while tilt or thrust is at its limit (conditional
+    integration), or a large position step winds them up into a limit cycle.
+    """
+    ref_pos = scratch[0]
+    ref_vel = scratch[1]
+    ref_acc = scratch[2]
+    acc = scratch[3]
+    att = scratch[4]
+    integral = scratch[8]
+    for i in range(3):
+        p_t = sp[SPQ_POS + i]
+        v_t = sp[SPQ_VEL + i]
+        a_t = sp[SPQ_ACC + i]
+        ref_pos[i] = x[Q_POS + i] if math.isnan(p_t) else p_t
+        if not math.isnan(v_t):
+            ref_vel[i] = v_t
+        elif math.isnan(p_t) and not math.isnan(a_t):
+            ref_vel[i] = x[Q_VEL + i]  # acceleration only: no velocity feedback on this axis
+        else:
+            ref_vel[i] = 0.0
+        ref_acc[i] = 0.0 if math.isnan(a_t) else a_t
+        integral[i] = pid_state[i, PID_STATE_INT]
+    # Carrot: a far horizontal target is approached at most at SPQ_XY_SPEED_MAX (the cascade's P
+    # gain times the distance of a point that close).
+    ex = ref_pos[0] - x[Q_POS]
+    ey = ref_pos[1] - x[Q_POS + 1]
+    distance = math.sqrt(ex * ex + ey * ey)
+    reach = sp[SPQ_XY_SPEED_MAX] / pid_gains[PID_XY_P]
+    if distance > reach:
+        ref_pos[0] = x[Q_POS] + ex * reach / distance
+        ref_pos[1] = x[Q_POS + 1] + ey * reach / distance
+    pid_cascade(x[Q_POS:Q_POS + 3], x[Q_VEL:Q_VEL + 3], ref_pos, ref_vel, ref_acc, pid_state, pid_gains, dt, adapt, acc)
+    thrust_attitude(acc, x[Q_EUL + 2], nominal, limits, att)
+    hover = nominal[QUAD_MASS] * nominal[QUAD_GRAVITY] / (4.0 * nominal[QUAD_ROTOR_MAX])
+    thrust = min(max(att[2] * sp[SPQ_HOVER_THRUST] / hover, limits[LIM_THRUST_MIN]), limits[LIM_THRUST_MAX])
+    tilt = math.acos(min(math.cos(att[0]) * math.cos(att[1]), 1.0))
+    saturated = (tilt >= limits[LIM_TILT_MAX] * (1.0 - 1e-6) or thrust <= limits[LIM_THRUST_MIN]
+                 or thrust >= limits[LIM_THRUST_MAX])
+    if saturated:  # anti-windup: no integration while the demand is limited
+        for i in range(3):
+            pid_state[i, PID_STATE_INT] = integral[i]
+    sp[SPQ_EULER + 0] = att[0]
+    sp[SPQ_EULER + 1] = att[1]
+    sp[SPQ_THRUST] = thrust
+
+
+@jit
+def advance_quad(step0, n_steps, dt, control, grounded, x, act, plant, nominal, dist, ground_down, sp,
+                 att_gains, att_state, pid_gains, pid_state, limits, work, scratch):
+    """Advance one quadrotor from physics step ``step0`` by ``n_steps``; returns ground contact.
+
+    ``grounded`` is the contact of the previous step: the integrators of the loops freeze while the
+    vehicle rests on the ground.  ``scratch`` is (9, 3).
+    """
+    zero3 = scratch[5]
+    ff = scratch[6]
+    moment = scratch[7]
+    for i in range(3):
+        zero3[i] = 0.0
+    for step in range(step0, step0 + n_steps):
+        adapt = not grounded
+        if control == CTRL_MOTORS_OFF or control == CTRL_IDLE:
+            for i in range(3):
+                moment[i] = 0.0
+            thrust = 0.0 if control == CTRL_MOTORS_OFF else IDLE_THRUST
+        else:
+            eul = sp[SPQ_EULER:SPQ_EULER + 3]
+            if control == CTRL_POSITION:
+                if step % POSITION_LOOP_EVERY == 0:
+                    _position_loop(x, sp, pid_state, pid_gains, nominal, limits, POSITION_LOOP_EVERY * dt, adapt,
+                                   scratch)
+                eul[2] = wrap_angle(eul[2] + sp[SPQ_YAW_RATE] * dt)
+                ff[0] = 0.0
+                ff[1] = 0.0
+                ff[2] = sp[SPQ_YAW_RATE]
+            else:
+                _euler_rates(x[Q_EUL:Q_EUL + 3], sp[SPQ_RATE], sp[SPQ_RATE + 1], sp[SPQ_RATE + 2], ff)
+                if control == CTRL_BODY_RATE:
+                    eul = x[Q_EUL:Q_EUL + 3]
+            attitude_smc(x[Q_EUL:Q_EUL + 3], x[Q_RATE:Q_RATE + 3], act[ACT_OMEGA_R], eul, ff, zero3, att_state,
+                         att_gains, nominal, dt, adapt, moment)
+            thrust = sp[SPQ_THRUST]
+        mix(thrust * 4.0 * plant[QUAD_ROTOR_MAX], moment, plant, act)
+        grounded = quad_step(x, act, plant, dist, ground_down, dt, work)
+    return grounded
+
+
+@jit
+def advance_rover(n_steps, dt, x, u_r, w_r, params, dist, work):
+    """Advance one rover by ``n_steps`` with its reference inputs held."""
+    for _ in range(n_steps):
+        rover_step(x, u_r, w_r, params, dist, dt, work)
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """One vehicle's true state as its telemetry reports it (NED world, FRD body)."""
+
+    position: Vector3  # m
+    velocity: Vector3  # m/s
+    euler: Vector3  # rad: roll, pitch, yaw
+    body_rates: Vector3  # rad/s: p, q, r
+
+
+class QuadModel:
+    """One quadrotor: state, plant, onboard loop gains and states, and the current setpoint."""
+
+    kind = "quad"
+
+    def __init__(self, airframe: QuadParams, gains: GainSet, limits: ThrustLimits, start_ned: Vector3, yaw: float,
+                 ground_down: float, a_scale: float, b_scale: float) -> None:
+        self.airframe = airframe
+        self._scales = (a_scale, b_scale)
+        self.nominal = airframe.model_vector()
+        self.plant = self.nominal.copy()
+        self.x = np.zeros(Q_N)
+        self.x[Q_POS:Q_POS + 3] = start_ned
+        self.x[Q_POS + 2] = ground_down
+        self.x[Q_EUL + 2] = yaw
+        self.act = np.zeros(ACT_N)
+        self.dist = np.zeros(3)
+        self.ground_down = float(ground_down)
+        self.sp = np.zeros(SPQ_N)
+        self.sp[SPQ_HOVER_THRUST] = airframe.hover_thrust_normalized
+        self.att_gains = gains.attitude.pack()
+        self.att_state = np.zeros((3, STATE_N))
+        self.pid_gains = gains.pid.pack()
+        self.pid_state = np.zeros((3, 2))
+        self.limits = np.zeros(LIM_N)
+        self.limits[LIM_TILT_MAX] = limits.tilt_max
+        self.limits[LIM_THRUST_MIN] = limits.thrust_min_normalized
+        self.limits[LIM_THRUST_MAX] = limits.thrust_max_normalized
+        self.control = CTRL_MOTORS_OFF
+        self.grounded = True
+        self.steps = 0  # physics steps run so far (phases the position loop)
+        self._work = np.zeros((5, Q_N))
+        self._scratch = np.zeros((9, 3))
+
+    # --- plant configuration ---------------------------------------------------------------------
+
+    def configure_plant(self, mass: float, uncertainty: bool) -> None:
+        """True mass [kg] and the paper's parametric uncertainty (plant only; the loops keep the nominal model)."""
+        scales = self._scales if uncertainty else (1.0, 1.0)
+        self.plant = self.airframe.model_vector(*scales)
+        self.plant[QUAD_MASS] = mass
+
+    def set_tilt_max(self, radians: float) -> None:
+        self.limits[LIM_TILT_MAX] = radians
+
+    def set_hover_thrust(self, normalized: float) -> None:
+        self.sp[SPQ_HOVER_THRUST] = normalized
+
+    def set_xy_speed_max(self, speed: float) -> None:
+        self.sp[SPQ_XY_SPEED_MAX] = speed
+
+    # --- onboard control modes -------------------------------------------------------------------
+
+    def motors_off(self) -> None:
+        self.control = CTRL_MOTORS_OFF
+
+    def idle(self) -> None:
+        self.control = CTRL_IDLE
+
+    def attitude(self, euler: Vector3, thrust: float, rate_ff: Vector3 = (0.0, 0.0, 0.0)) -> None:
+        self.sp[SPQ_EULER:SPQ_EULER + 3] = euler
+        self.sp[SPQ_RATE:SPQ_RATE + 3] = rate_ff
+        self.sp[SPQ_THRUST] = thrust
+        self.control = CTRL_ATTITUDE
+
+    def body_rate(self, rates: Vector3, thrust: float) -> None:
+        self.sp[SPQ_RATE:SPQ_RATE + 3] = rates
+        self.sp[SPQ_THRUST] = thrust
+        self.control = CTRL_BODY_RATE
+
+    def position(self, pos: Vector3, vel: Vector3, acc: Vector3, yaw: float, yaw_rate: float = 0.0) -> None:
+        """Targets of the onboard position loop; NaN components are not set (see ``_position_loop``)."""
+        if self.control != CTRL_POSITION:
+            self.pid_state[:] = 0.0
+            self.sp[SPQ_THRUST] = self.sp[SPQ_HOVER_THRUST]
+            self.sp[SPQ_EULER:SPQ_EULER + 2] = self.x[Q_EUL:Q_EUL + 2]
+        self.sp[SPQ_POS:SPQ_POS + 3] = pos
+        self.sp[SPQ_VEL:SPQ_VEL + 3] = vel
+        self.sp[SPQ_ACC:SPQ_ACC + 3] = acc
+        self.sp[SPQ_EULER + 2] = yaw
+        self.sp[SPQ_YAW_RATE] = yaw_rate
+        self.control = CTRL_POSITION
+
+    # --- stepping and state ----------------------------------------------------------------------
+
+    def advance(self, n_steps: int) -> None:
+        self.grounded = bool(advance_quad(
+            self.steps, n_steps, PHYSICS_DT, self.control, self.grounded, self.x, self.act, self.plant, self.nominal,
+            self.dist, self.ground_down, self.sp, self.att_gains, self.att_state, self.pid_gains, self.pid_state,
+            self.limits, self._work, self._scratch,
+        ))
+        self.steps += n_steps
+
+    @property
+    def load_fraction(self) -> float:
+        """Realised collective thrust as a fraction of the maximum (drives the battery model)."""
+        return float(self.act[ACT_U1]) / (4.0 * float(self.plant[QUAD_ROTOR_MAX]))
+
+    @property
+    def yaw(self) -> float:
+        return float(self.x[Q_EUL + 2])
+
+    @property
+    def position_ned(self) -> Vector3:
+        return (float(self.x[Q_POS]), float(self.x[Q_POS + 1]), float(self.x[Q_POS + 2]))
+
+    def kinematics(self) -> Kinematics:
+        x = self.x.tolist()
+        euler = (x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2])
+        return Kinematics(
+            position=(x[Q_POS], x[Q_POS + 1], x[Q_POS + 2]),
+            velocity=(x[Q_VEL], x[Q_VEL + 1], x[Q_VEL + 2]),
+            euler=euler,
+            body_rates=body_rates(euler, (x[Q_RATE], x[Q_RATE + 1], x[Q_RATE + 2])),
+        )
+
+
+class RoverModel:
+    """One unicycle rover (70)-(71): state and the reference inputs it is driven with."""
+
+    kind = "rover"
+
+    def __init__(self, params: UgvParams, start_ned: Vector3, yaw: float, ground_down: float) -> None:
+        self.params = params.pack()
+        self.x = np.zeros(R_N)
+        self.x[R_X], self.x[R_Y], self.x[R_HEADING] = start_ned[0], start_ned[1], yaw
+        self.ground_down = float(ground_down)
+        self.speed_ref = 0.0  # u_r [m/s]
+        self.yaw_rate_ref = 0.0  # omega_r [rad/s]
+        self.dist = np.zeros(3)
+        self._work = np.zeros((5, R_N))
+
+    @property
+    def point_offset(self) -> float:
+        return float(self.params[UGV_POINT_OFFSET])
+
+    def drive(self, speed: float, yaw_rate: float) -> None:
+        self.speed_ref = speed
+        self.yaw_rate_ref = yaw_rate
+
+    def stop(self) -> None:
+        self.drive(0.0, 0.0)
+
+    def advance(self, n_steps: int) -> None:
+        advance_rover(n_steps, PHYSICS_DT, self.x, self.speed_ref, self.yaw_rate_ref, self.params, self.dist,
+                      self._work)
+
+    @property
+    def load_fraction(self) -> float:
+        """Drive effort: the reference speed as a fraction of 1 m/s (drives the battery model)."""
+        return min(abs(self.speed_ref), 1.0)
+
+    @property
+    def yaw(self) -> float:
+        return float(self.x[R_HEADING])
+
+    @property
+    def position_ned(self) -> Vector3:
+        return (float(self.x[R_X]), float(self.x[R_Y]), self.ground_down)
+
+    def kinematics(self) -> Kinematics:
+        h, u, w = float(self.x[R_HEADING]), float(self.x[R_SPEED]), float(self.x[R_YAW_RATE])
+        a = self.point_offset
+        c, s = math.cos(h), math.sin(h)
+        return Kinematics(
+            position=self.position_ned,
+            velocity=(u * c - a * w * s, u * s + a * w * c, 0.0),  # (70)
+            euler=(0.0, 0.0, h),
+            body_rates=(0.0, 0.0, w),
+        )
