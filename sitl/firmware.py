@@ -21,6 +21,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mission import DisturbanceConfig
+from autopilot.control.rotation import Vector3
 
 from .battery import Battery
 from .clock import SimClock
@@ -29,7 +30,6 @@ from .modes import UNAVAILABLE_MODES, Mode
 from .navigator import Navigator, Phase, Speeds
 from .parameters import ParamTable, decode_wire, encode_wire
 from .physics import paper_disturbance
-from .rotation import Vector3
 from .setpoints import (
     AttitudeSetpoint, BodyRateSetpoint, DriveSetpoint, PositionSetpoint, Pose, Setpoint, attitude_target,
     drive_target, position_target,

@@ -18,7 +18,7 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
-from .rotation import Vector3
+from autopilot.control.rotation import Vector3
 
 REACHED_TOLERANCE_M = 0.15
 RAMP_ACCEL = 2.0  # m/s^2

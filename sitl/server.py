@@ -37,7 +37,7 @@ from .endpoint import Address, Datagram, UdpEndpoint
 from .faults import LinkFaults
 from .firmware import Firmware, Identity
 from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable
-from .rotation import Vector3
+from autopilot.control.rotation import Vector3
 from .setpoints import SETPOINT_MESSAGES
 from .telemetry import GeoOrigin
 from .vehicle_model import PHYSICS_HZ, QuadModel, RoverModel

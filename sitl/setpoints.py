@@ -28,7 +28,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from .rotation import Vector3, heading_frame_to_ned, quaternion_to_euler
+from autopilot.control.rotation import Vector3, heading_frame_to_ned, quaternion_to_euler
 
 SETPOINT_MESSAGES = frozenset({"SET_ATTITUDE_TARGET", "SET_POSITION_TARGET_LOCAL_NED"})
 

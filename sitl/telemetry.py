@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from .battery import Battery
 from .modes import Mode
-from .rotation import Quaternion, Vector3, euler_to_quaternion, ned_to_body
+from autopilot.control.rotation import Quaternion, Vector3, euler_to_quaternion, ned_to_body
 from .vehicle_model import Kinematics
 
 PX4_VERSION = (1, 15, 0)

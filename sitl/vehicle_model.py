@@ -41,7 +41,7 @@ from .physics import (
     ACT_N, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix,
     quad_step, rover_step,
 )
-from .rotation import Vector3, body_rates
+from autopilot.control.rotation import Vector3, body_rates
 
 PHYSICS_HZ = 1000
 PHYSICS_DT = 1.0 / PHYSICS_HZ

@@ -13,7 +13,7 @@ from sitl_harness import LOOPBACK, Client, HarnessFactory, free_port_block, px4_
 from autopilot.mission import load_mission
 from sitl.clock import NetworkLockstep, RealTime
 from sitl.faults import Faults, LinkFaults
-from sitl.rotation import euler_to_quaternion
+from autopilot.control.rotation import euler_to_quaternion
 from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec, specs_from_mission
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]

@@ -9,7 +9,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import POSITION_YAW, VELOCITY_YAW_RATE, Harness, px4_mode_params
 
 from sitl.modes import Mode
-from sitl.rotation import euler_to_quaternion
+from autopilot.control.rotation import euler_to_quaternion
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
 

@@ -10,7 +10,7 @@ from sitl_harness import Harness, HarnessFactory
 from pymavlink.dialects.v20 import common as mavlink
 
 from sitl.modes import Mode
-from sitl.rotation import euler_to_quaternion
+from autopilot.control.rotation import euler_to_quaternion
 from sitl.server import VehicleSpec
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]

@@ -9,7 +9,7 @@ import pytest
 
 from autopilot.control.params import GAIN_SETS, QuadParams, ThrustLimits, UgvParams
 from sitl.navigator import Navigator, Phase, Speeds
-from sitl.rotation import body_rates, euler_to_quaternion, ned_to_body, quaternion_to_euler
+from autopilot.control.rotation import body_rates, euler_to_quaternion, ned_to_body, quaternion_to_euler
 from sitl.vehicle_model import CTRL_POSITION, QuadModel, RoverModel
 
 NAN3 = (math.nan, math.nan, math.nan)

@@ -1,4 +1,4 @@
-"""Attitude conversions of the SITL's MAVLink face: ZYX Euler angles, quaternions, body rates.
+"""Attitude conversions at the MAVLink edge: ZYX Euler angles, quaternions, body rates.
 
 Quaternions are Hamilton ``(w, x, y, z)`` of the FRD body in the NED world (MAVLink's attitude
 quaternion: it rotates body vectors into NED).  Euler angles are ZYX (roll, pitch, yaw), the plant's
