@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mission import DisturbanceConfig
 from autopilot.control.rotation import Vector3
+from autopilot.mission import DisturbanceConfig
 
 from .battery import Battery
 from .clock import SimClock

@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimits, UgvParams
 from autopilot.mission import DisturbanceConfig, Mission, PlantConfig, start_positions
+from autopilot.control.rotation import Vector3
 
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
@@ -37,7 +38,6 @@ from .endpoint import Address, Datagram, UdpEndpoint
 from .faults import LinkFaults
 from .firmware import Firmware, Identity
 from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable
-from autopilot.control.rotation import Vector3
 from .setpoints import SETPOINT_MESSAGES
 from .telemetry import GeoOrigin
 from .vehicle_model import PHYSICS_HZ, QuadModel, RoverModel

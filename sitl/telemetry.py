@@ -16,9 +16,10 @@ from functools import cached_property, lru_cache
 import pymap3d
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.control.rotation import Quaternion, Vector3, euler_to_quaternion, ned_to_body
+
 from .battery import Battery
 from .modes import Mode
-from autopilot.control.rotation import Quaternion, Vector3, euler_to_quaternion, ned_to_body
 from .vehicle_model import Kinematics
 
 PX4_VERSION = (1, 15, 0)

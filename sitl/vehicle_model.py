@@ -34,6 +34,7 @@ from autopilot.control.params import (
 )
 from autopilot.control.pid import PID_STATE_INT, PID_XY_P, pid_cascade
 from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX, thrust_attitude
+from autopilot.control.rotation import Vector3, body_rates
 from autopilot.control.smc import STATE_N, wrap_angle
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
@@ -41,7 +42,6 @@ from .physics import (
     ACT_N, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix,
     quad_step, rover_step,
 )
-from autopilot.control.rotation import Vector3, body_rates
 
 PHYSICS_HZ = 1000
 PHYSICS_DT = 1.0 / PHYSICS_HZ
