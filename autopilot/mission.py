@@ -108,6 +108,17 @@ class ReportConfig:
     settle_band_m: float = field(default=0.02, metadata={"gt": 0.0})
 
 
+# --- [fly]: how `formation fly` (autopilot.companion) takes the mission to vehicles; docs/fly.md ---
+@dataclass(frozen=True)
+class FlyConfig:
+    start_altitude_m: float = field(default=5.0, metadata={"ge": 0.0})  # every quad's start slot at least
+    # this high above the ground: references are shifted up by what is missing (paper mission: 5 m)
+    approach_speed_mps: float = field(default=1.5, metadata={"gt": 0.0})  # peak speed to the start slots
+    follower_lost: Literal["continue", "hold"] = "continue"  # the others' reaction to a lost follower
+    finish: Literal["land", "rtl"] = "land"
+# --- end [fly] ---
+
+
 @dataclass(frozen=True)
 class Mission:
     name: str
@@ -125,6 +136,7 @@ class Mission:
     seed: int = 0
     gains: dict[str, Any] = field(default_factory=dict)  # raw [gains] overrides, checked at load
     inspection: InspectionConfig | None = None  # solar-park inspection (autopilot.inspection)
+    fly: FlyConfig = FlyConfig()  # [fly] (autopilot.companion)
     source: str = ""
 
     @functools.cached_property

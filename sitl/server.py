@@ -29,8 +29,8 @@ from typing import Literal
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimits, UgvParams
-from autopilot.mission import DisturbanceConfig, Mission, PlantConfig, start_positions
 from autopilot.control.rotation import Vector3
+from autopilot.mission import DisturbanceConfig, Mission, PlantConfig, start_positions
 
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
