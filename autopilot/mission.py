@@ -116,6 +116,7 @@ class FlyConfig:
     approach_speed_mps: float = field(default=1.5, metadata={"gt": 0.0})  # peak speed to the start slots
     follower_lost: Literal["continue", "hold"] = "continue"  # the others' reaction to a lost follower
     finish: Literal["land", "rtl"] = "land"
+    gains: GainSetName | None = None  # gain set fly uses by default (None: [controller].gains)
 # --- end [fly] ---
 
 

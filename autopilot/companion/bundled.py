@@ -1,0 +1,161 @@
+"""The bundled SITL as `formation fly`'s default vehicles (the only companion module importing sitl).
+
+``bundled_vehicles(mission, ...)`` starts the mission's vehicles in this process on loopback --
+vehicle i sends to a free port block (``udpin://127.0.0.1:BASE+i`` on our side, PX4's
+convention) -- with the mission's plant, the chosen gain set's onboard attitude loop and the
+requested link faults (both directions), and yields what the companion needs: one ``Target`` per
+vehicle (its connection records a .tlog), the clock, the local origins (each vehicle's start), the
+hook that starts the paper disturbance at mission t = 0 and that disturbance for the plots.
+
+Clocks: real time (``speedup`` times as fast, the SITL paced by its own task) or ``lockstep``:
+simulation time advances only as the companion's clock sleeps (``LockstepClock``), so a flight is
+as fast as the CPU allows and repeatable.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import dataclasses
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.mission import Mission
+from link import CommandPolicy, Connection, MAVLinkMessage, TlogRecorder, Vehicle, mavlink, open_connection
+from sitl.clock import LOCKSTEP_UNIX_EPOCH_US, Lockstep, RealTime
+from sitl.faults import Faults, LinkFaults
+from sitl.physics import paper_disturbance
+from sitl.server import Ports, SitlConfig, SitlServer, specs_from_mission
+
+from .clock import Clock, RealTimeClock
+from .params import decode_param, encode_param
+from .recorder import Disturbance
+from .runner import Companion, FlyOptions, Target
+from .targets import LOOPBACK, free_port_block
+
+PORT_ATTEMPTS = 20
+# link's command timeouts are wall time; in lockstep the simulation runs several times faster, so an
+# ACK lost to --link-loss must be re-asked sooner (PX4 disarms 10 s after arming without a takeoff).
+LOCKSTEP_COMMAND_POLICY = CommandPolicy(timeout_s=0.1, retries=10)
+
+
+class LockstepClock:
+    """Companion time = the lockstep SITL's time; sleeping steps the SITL tick by tick.
+
+    After each tick it yields to the event loop until every datagram the vehicles sent in that
+    tick has been read (an asyncio datagram transport reads at least one datagram per ready socket
+    per loop iteration), so telemetry is stamped with the tick it was sent in.
+    """
+
+    unix_epoch_s = LOCKSTEP_UNIX_EPOCH_US * 1e-6
+
+    def __init__(self, server: SitlServer) -> None:
+        self._server = server
+        self._half_tick = 0.5 * server.clock.tick_s
+
+    def now(self) -> float:
+        return self._server.now_s
+
+    async def sleep_until(self, t: float) -> None:
+        server = self._server
+        while server.now_s < t - self._half_tick:
+            sent = [v.endpoint.stats.tx_datagrams for v in server.vehicles]
+            await server.step()
+            pending = max(v.endpoint.stats.tx_datagrams - n for v, n in zip(server.vehicles, sent))
+            for _ in range(pending + 1):
+                await asyncio.sleep(0)
+
+
+@dataclass
+class BundledVehicles:
+    server: SitlServer
+    clock: Clock
+    lockstep: bool
+    targets: list[Target]
+    origins: dict[str, tuple[float, float, float]]
+    disturbance: Disturbance | None
+
+    def companion(self, mission: Mission, options: FlyOptions) -> Companion:
+        """The companion that flies ``mission`` with these vehicles (in lockstep: quick command retries)."""
+        if self.lockstep:
+            options = dataclasses.replace(options, command_policy=LOCKSTEP_COMMAND_POLICY)
+        return Companion(mission, self.targets, self.clock, options, origins=self.origins, rover_point_reported=True,
+                         on_mission_start=self.start_disturbance, disturbance=self.disturbance)
+
+    async def start_disturbance(self, companion: Companion) -> None:
+        """Switch SIM_DIST_ON on in every quad at mission t = 0, re-sent each tick until it is echoed."""
+        pending = {c.name: c.link for c in companion.crafts if c.is_quad}
+
+        def echo(name: str, vehicle: Vehicle) -> Callable[[MAVLinkMessage], None]:
+            def on_message(message: MAVLinkMessage) -> None:
+                if (message.get_type() == "PARAM_VALUE" and message.param_id == "SIM_DIST_ON"
+                        and decode_param(vehicle, message) == 1.0):
+                    pending.pop(name, None)
+            return on_message
+
+        subscriptions = [v.connection.subscribe(echo(name, v), system_id=v.system_id) for name, v in pending.items()]
+        try:
+            while pending:
+                for vehicle in pending.values():
+                    vehicle.connection.send(mavlink.MAVLink_param_set_message(
+                        vehicle.system_id, vehicle.component_id, b"SIM_DIST_ON",
+                        encode_param(vehicle, 1.0, mavlink.MAV_PARAM_TYPE_INT32), mavlink.MAV_PARAM_TYPE_INT32),
+                        target=vehicle.source)
+                await companion.next_tick()
+        finally:
+            for subscription in subscriptions:
+                subscription.unsubscribe()
+
+
+def sitl_tick_s(rate_hz: float) -> float:
+    """2 ms ticks when the loop period is a whole number of them, else 1 ms."""
+    period_ms = 1000.0 / rate_hz
+    return 0.002 if abs(period_ms / 2.0 - round(period_ms / 2.0)) < 1e-9 else 0.001
+
+
+@contextlib.asynccontextmanager
+async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: float, out_dir: Path,
+                           lockstep: bool = False, speedup: float = 1.0, latency_s: float = 0.0,
+                           loss: float = 0.0) -> AsyncIterator[BundledVehicles]:
+    """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``)."""
+    specs = specs_from_mission(mission)
+    faults = LinkFaults.both(Faults(loss=loss, latency_s=latency_s))
+    disturbance = dataclasses.replace(mission.disturbance, paper=False)  # switched on at mission t = 0
+    for attempt in range(PORT_ATTEMPTS):
+        base = free_port_block(len(specs))
+        config = SitlConfig.from_mission(
+            mission, clock=Lockstep() if lockstep else RealTime(speedup), faults=faults, disturbance=disturbance,
+            gains=mission.gain_set(gains or mission.fly.gains), tick_s=sitl_tick_s(rate_hz),
+            ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK))
+        server = SitlServer(specs, config)
+        clock: Clock = LockstepClock(server) if lockstep else RealTimeClock(speedup)
+        async with contextlib.AsyncExitStack() as stack:
+            try:
+                connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog", clock)
+                               for i, s in enumerate(specs)]
+            except OSError:  # the block was taken meanwhile: another one
+                if attempt == PORT_ATTEMPTS - 1:
+                    raise
+                continue
+            await server.start()
+            stack.push_async_callback(server.stop)
+            d = mission.disturbance
+            yield BundledVehicles(
+                server=server, clock=clock, lockstep=lockstep,
+                targets=[Target(s.name, c, v.sysid) for s, c, v in zip(specs, connections, server.vehicles)],
+                origins={s.name: (s.start_ned_m[0], s.start_ned_m[1], mission.plant.ground_down_m) for s in specs},
+                disturbance=(lambda t: np.column_stack([paper_disturbance(
+                    t, d.onset_s, d.ramp_s, d.step_mps2, d.sine_amplitude_mps2, d.sine_rate_radps)] * 2))
+                if d.paper else None,
+            )
+            return
+
+
+async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, clock: Clock) -> Connection:
+    recorder = TlogRecorder(tlog, clock=lambda: clock.unix_epoch_s + clock.now())
+    connection = await open_connection(url, recorder=recorder)
+    stack.push_async_callback(connection.close)
+    return connection

@@ -1,0 +1,202 @@
+"""`formation fly MISSION`: fly a mission's formation over MAVLink, then report as `formation simulate` does.
+
+Without any vehicle URL (``--connect`` or the mission's ``url`` keys) the bundled SITL vehicles are
+started in this process on loopback and flown (``--speedup``, ``--lockstep``, ``--link-latency-ms``,
+``--link-loss`` configure them); with URLs the companion connects to real autopilots.  While
+flying, a live view (on a terminal); at the end the Table-4 table, ``DIR/metrics.json`` (the keys
+of `formation simulate`, plus the link and loop figures), plots and one .tlog per connection.
+Exit status: 0 completed, 1 the mission ended early or could not be flown, 2 a user error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import signal
+from collections.abc import AsyncIterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from autopilot.errors import UserError
+from autopilot.metrics import controller_metrics
+from autopilot.mission import CONTROLLERS, Mission, load_mission
+from autopilot.report import print_report, write_metrics, write_plots
+
+from .clock import Clock, RealTimeClock
+from .errors import FlightError
+from .live import LiveView
+from .runner import Companion, FlightResult, FlyOptions, LoopTiming
+from .targets import Endpoint, open_targets, vehicle_endpoints
+
+RATE_RANGE_HZ = (20.0, 250.0)
+MAX_SPEEDUP = 20.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="mission file (TOML)")
+    p.add_argument("--controller", choices=CONTROLLERS, help="default: the mission's")
+    p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="loop rate, 20..250 Hz (default 100)")
+    p.add_argument("--connect", action="append", default=[], metavar="NAME=URL",
+                   help="vehicle NAME's autopilot at URL[#SYSID] (repeatable; default: the mission's url, "
+                        "else the bundled SITL)")
+    p.add_argument("--speedup", type=float, default=1.0, metavar="N", help="bundled SITL: N x real time")
+    p.add_argument("--lockstep", action="store_true",
+                   help="bundled SITL: simulation time follows the loop (as fast as the CPU allows, repeatable)")
+    p.add_argument("--link-latency-ms", type=float, default=0.0, metavar="MS",
+                   help="bundled SITL: one-way latency of every link, both directions")
+    p.add_argument("--link-loss", type=float, default=0.0, metavar="P",
+                   help="bundled SITL: datagram loss probability, both directions")
+    p.add_argument("--no-delay-compensation", action="store_true",
+                   help="use telemetry as it arrives (no prediction over its age)")
+    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+
+@dataclass(frozen=True)
+class BundledSettings:
+    lockstep: bool
+    speedup: float
+    latency_s: float
+    loss: float
+
+    @property
+    def label(self) -> str:
+        clock = "lockstep" if self.lockstep else f"real time x{self.speedup:g}"
+        return f"bundled SITL ({clock}, latency {self.latency_s * 1e3:g} ms, loss {self.loss:g})"
+
+
+def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:
+    low, high = RATE_RANGE_HZ
+    if not low <= args.rate <= high:
+        raise UserError(f"--rate: expected a rate in {low:g}..{high:g} Hz, got {args.rate:g}")
+    if not 0.0 < args.speedup <= MAX_SPEEDUP:
+        raise UserError(f"--speedup: expected a factor in (0, {MAX_SPEEDUP:g}], got {args.speedup:g}")
+    if not 0.0 <= args.link_latency_ms <= 1000.0:
+        raise UserError(f"--link-latency-ms: expected 0..1000 ms, got {args.link_latency_ms:g}")
+    if not 0.0 <= args.link_loss < 1.0:
+        raise UserError(f"--link-loss: expected a probability in [0, 1), got {args.link_loss:g}")
+    bundled = BundledSettings(args.lockstep, args.speedup, args.link_latency_ms / 1000.0, args.link_loss)
+    if endpoints:
+        given = [flag for flag, on in (("--lockstep", args.lockstep), ("--speedup", args.speedup != 1.0),
+                                       ("--link-latency-ms", args.link_latency_ms > 0.0),
+                                       ("--link-loss", args.link_loss > 0.0)) if on]
+        if given:
+            raise UserError(f"{given[0]}: only for the bundled SITL (not with vehicle URLs)")
+        return None
+    if args.lockstep and args.speedup != 1.0:
+        raise UserError("--speedup: not with --lockstep (the loop paces the simulation)")
+    return bundled
+
+
+def run(args: argparse.Namespace) -> int:
+    console = Console()
+    mission = load_mission(args.mission)
+    endpoints = vehicle_endpoints(mission, args.connect)
+    bundled = _check(args, endpoints)
+    options = FlyOptions(controller=args.controller, gains=args.gains, rate_hz=args.rate,
+                         delay_compensation=not args.no_delay_compensation)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    try:
+        result = asyncio.run(_fly(mission, options, endpoints, bundled, out, console))
+    except asyncio.CancelledError:  # SIGTERM
+        Console(stderr=True).print("terminated: every vehicle flown was commanded to land", markup=False)
+        return 143
+    except FlightError as exc:
+        Console(stderr=True).print(f"formation fly: {exc}", markup=False, highlight=False, soft_wrap=True)
+        return 1
+    _report(console, result, bundled, out, plots=not args.no_plots)
+    return 0 if result.outcome == "completed" else 1
+
+
+async def _fly(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpoint],
+               bundled: BundledSettings | None, out: Path, console: Console) -> FlightResult:
+    task = asyncio.current_task()
+    assert task is not None
+    loop = asyncio.get_running_loop()
+    loop.add_signal_handler(signal.SIGTERM, task.cancel)
+    try:
+        async with _vehicles(mission, options, endpoints, bundled, out) as companion:
+            view = loop.create_task(LiveView(companion, console).run()) if console.is_terminal else None
+            try:
+                return await companion.fly()
+            finally:
+                if view is not None:
+                    view.cancel()
+                    await asyncio.gather(view, return_exceptions=True)
+    finally:
+        loop.remove_signal_handler(signal.SIGTERM)
+
+
+@contextlib.asynccontextmanager
+async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpoint],
+                    bundled: BundledSettings | None, out: Path) -> AsyncIterator[Companion]:
+    """A companion for the vehicles at ``endpoints``, or for bundled SITL vehicles."""
+    if bundled is None:
+        clock: Clock = RealTimeClock()
+        async with open_targets(endpoints, out, lambda: clock.unix_epoch_s + clock.now()) as targets:
+            yield Companion(mission, targets, clock, options)
+        return
+    from .bundled import bundled_vehicles  # imports the SITL only when it is flown
+
+    async with bundled_vehicles(mission, gains=options.gains, rate_hz=options.rate_hz, out_dir=out,
+                                lockstep=bundled.lockstep, speedup=bundled.speedup, latency_s=bundled.latency_s,
+                                loss=bundled.loss) as sitl:
+        yield sitl.companion(mission, options)
+
+
+def _timing_summary(timing: LoopTiming) -> dict[str, float | int]:
+    def stats(name: str, values: list[float]) -> dict[str, float]:
+        a = np.abs(np.asarray(values)) * 1e6 if values else np.zeros(1)
+        return {f"{name}_p50_us": float(np.percentile(a, 50)), f"{name}_p99_us": float(np.percentile(a, 99)),
+                f"{name}_max_us": float(a.max())}
+
+    return {**stats("step", timing.step), **stats("tick", timing.tick), **stats("lateness", timing.lateness),
+            "skipped_ticks": timing.skipped}
+
+
+def _report(console: Console, result: FlightResult, bundled: BundledSettings | None, out: Path, plots: bool) -> None:
+    mission = result.mission
+    if not result.traces:
+        console.print(f"{mission.name}: {result.outcome} before the mission started: nothing to report")
+        return
+    duration = float(result.traces[0].t[-1])
+    metrics = controller_metrics(result.traces, tuple(t for t in mission.report.at_s if t <= duration),
+                                 mission.disturbance.onset_s, mission.report.settle_band_m, max(duration, 1e-9))
+    metrics["realtime_factor"] = result.realtime_factor
+    metrics["rate_hz"] = result.rate_hz
+    results = {result.controller: metrics}
+    print_report(console, mission.name, results, tuple(t for t in mission.report.at_s if t <= duration))
+    table = Table(title="link")
+    for column in ("vehicle", "status", "telemetry age [ms]", "rtt [ms]", "loss", "messages"):
+        table.add_column(column, justify="left" if column in ("vehicle", "status") else "right")
+    for name, link in result.link.items():
+        table.add_row(name, link["status"], "—" if link["telemetry_age_ms"] is None else f"{link['telemetry_age_ms']:.1f}",
+                      "—" if link["round_trip_ms"] is None else f"{link['round_trip_ms']:.1f}",
+                      f"{link['loss_ratio']:.1%}", str(link["rx_messages"]))
+    console.print(table)
+    timing = _timing_summary(result.timing)
+    source = bundled.label if bundled is not None else "MAVLink vehicles"
+    console.print(f"{mission.name}: {result.outcome}; {duration:.1f} s flown in {result.mission_wall_s:.1f} s "
+                  f"({result.realtime_factor:.1f}x real time) on {source}; loop {result.rate_hz:g} Hz, step "
+                  f"p99 {timing['step_p99_us']:.0f} us, lateness p99 {timing['lateness_p99_us']:.0f} us; "
+                  f"references raised {result.altitude_shift_m:g} m; delay compensation "
+                  f"{'on' if result.delay_compensation else 'off'}")
+    extra = {
+        "mode": "fly", "gains": result.gains, "rate_hz": result.rate_hz,
+        "delay_ms": bundled.latency_s * 1e3 if bundled is not None else None,
+        "delay_compensation": result.delay_compensation, "outcome": result.outcome, "vehicles": source,
+        "link_loss": bundled.loss if bundled is not None else None, "altitude_shift_m": result.altitude_shift_m,
+        "link": result.link, "loop": timing,
+    }
+    write_metrics(out / "metrics.json", mission.name, results, extra)
+    console.print(f"wrote {out / 'metrics.json'} and {len(list(out.glob('*.tlog')))} .tlog files")
+    if plots:
+        files = write_plots(out, mission.name, {result.controller: result.traces}, mission.disturbance.onset_s)
+        console.print(f"wrote {len(files)} plots to {out}/")
