@@ -7,9 +7,11 @@ requested link faults (both directions), and yields what the companion needs: on
 vehicle (its connection records a .tlog), the clock, the local origins (each vehicle's start), the
 hook that starts the paper disturbance at mission t = 0 and that disturbance for the plots.
 
-Clocks: real time (``speedup`` times as fast, the SITL paced by its own task) or ``lockstep``:
-simulation time advances only as the companion's clock sleeps (``LockstepClock``), so a flight is
-as fast as the CPU allows and repeatable.
+Clocks: companion time is the simulation's.  Real time (``speedup`` times as fast): the SITL paces
+itself and the loop sleeps until the simulation reaches each deadline (``SimulationClock``), so a
+SITL that cannot keep up slows the whole flight down instead of falling behind the references.
+``lockstep``: simulation time advances only as the companion's clock sleeps (``LockstepClock``),
+so a flight is as fast as the CPU allows and repeatable.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ from sitl.faults import Faults, LinkFaults
 from sitl.physics import paper_disturbance
 from sitl.server import Ports, SitlConfig, SitlServer, specs_from_mission
 
-from .clock import Clock, RealTimeClock
+from .clock import Clock
 from .params import decode_param, encode_param
 from .recorder import Disturbance
 from .runner import Companion, FlyOptions, Target
@@ -67,6 +69,33 @@ class LockstepClock:
             pending = max(v.endpoint.stats.tx_datagrams - n for v, n in zip(server.vehicles, sent))
             for _ in range(pending + 1):
                 await asyncio.sleep(0)
+
+
+class SimulationClock:
+    """Companion time = the real-time SITL's simulation time (``speedup`` x wall time while it keeps up).
+
+    The SITL slows down rather than bursting when the CPU cannot keep up (it drops its backlog);
+    on this clock the loop and its references slow down with it instead of running ahead of the
+    vehicles.  Sleeping waits in the event loop until shortly before the deadline (wall time),
+    then yields until the simulation has reached it.
+    """
+
+    def __init__(self, server: SitlServer, speedup: float, spin_s: float = 0.002) -> None:
+        self._server = server
+        self._speedup = speedup
+        self._spin_s = spin_s
+        self._half_tick = 0.5 * server.clock.tick_s
+        self.unix_epoch_s = server.clock.unix_epoch_us * 1e-6
+
+    def now(self) -> float:
+        return self._server.now_s
+
+    async def sleep_until(self, t: float) -> None:
+        remaining = (t - self._server.now_s) / self._speedup
+        if remaining > self._spin_s:
+            await asyncio.sleep(remaining - self._spin_s)
+        while self._server.now_s < t - self._half_tick:
+            await asyncio.sleep(0)
 
 
 @dataclass
@@ -131,7 +160,7 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
             gains=mission.gain_set(gains or mission.fly.gains), tick_s=sitl_tick_s(rate_hz),
             ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK))
         server = SitlServer(specs, config)
-        clock: Clock = LockstepClock(server) if lockstep else RealTimeClock(speedup)
+        clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)
         async with contextlib.AsyncExitStack() as stack:
             try:
                 connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog", clock)

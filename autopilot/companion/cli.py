@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import logging
 import signal
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
@@ -20,9 +21,12 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
+from rich.logging import RichHandler
 from rich.table import Table
 
 from autopilot.errors import UserError
+from autopilot.inspection.coverage import CoverageReport, track_coverage
+from autopilot.inspection.maps import write_coverage_map
 from autopilot.metrics import controller_metrics
 from autopilot.mission import CONTROLLERS, Mission, load_mission
 from autopilot.report import print_report, write_metrics, write_plots
@@ -34,6 +38,7 @@ from .runner import Companion, FlightResult, FlyOptions, LoopTiming
 from .targets import Endpoint, open_targets, vehicle_endpoints
 
 RATE_RANGE_HZ = (20.0, 250.0)
+PAPER_GAINS_MIN_RATE_HZ = 500.0  # below this the paper's gains diverge (measured at 100 Hz: metres of error)
 MAX_SPEEDUP = 20.0
 
 
@@ -96,6 +101,8 @@ def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledS
 
 def run(args: argparse.Namespace) -> int:
     console = Console()
+    logging.basicConfig(level=logging.WARNING, format="%(message)s",
+                        handlers=[RichHandler(console=Console(stderr=True), show_time=False, show_path=False)])
     mission = load_mission(args.mission)
     endpoints = vehicle_endpoints(mission, args.connect)
     bundled = _check(args, endpoints)
@@ -103,6 +110,10 @@ def run(args: argparse.Namespace) -> int:
                          delay_compensation=not args.no_delay_compensation)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    gains = args.gains or mission.fly.gains or mission.controller.gains
+    if gains == "paper" and args.rate < PAPER_GAINS_MIN_RATE_HZ:
+        console.print(f"note: the paper gain set is a 1 kHz design and diverges at {args.rate:g} Hz "
+                      "(docs/control.md); --gains tuned flies the companion's set", style="yellow")
     try:
         result = asyncio.run(_fly(mission, options, endpoints, bundled, out, console))
     except asyncio.CancelledError:  # SIGTERM
@@ -195,8 +206,24 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
         "link_loss": bundled.loss if bundled is not None else None, "altitude_shift_m": result.altitude_shift_m,
         "link": result.link, "loop": timing,
     }
+    coverage = _coverage(mission, result)
+    if coverage is not None:
+        console.print(f"{coverage.fraction:.2%} of the panel area imaged, {len(coverage.gaps)} gaps")
+        extra["coverage"] = {result.controller: coverage.as_json()}
     write_metrics(out / "metrics.json", mission.name, results, extra)
     console.print(f"wrote {out / 'metrics.json'} and {len(list(out.glob('*.tlog')))} .tlog files")
     if plots:
         files = write_plots(out, mission.name, {result.controller: result.traces}, mission.disturbance.onset_s)
+        if coverage is not None:
+            files.append(write_coverage_map(out / f"coverage_{result.controller}.png", mission.inspection_plan, coverage,
+                                            {tr.name: tr.pos[:, :2] for tr in result.traces if tr.kind == "quad"},
+                                            mission.name))
         console.print(f"wrote {len(files)} plots to {out}/")
+
+
+def _coverage(mission: Mission, result: FlightResult) -> CoverageReport | None:
+    """Panel area the quads' flown camera footprints imaged (inspection missions, as `simulate`)."""
+    if mission.inspection is None:
+        return None
+    plan = mission.inspection_plan
+    return track_coverage(plan.park, plan.camera, [(tr.t, tr.pos, tr.yaw) for tr in result.traces if tr.kind == "quad"])

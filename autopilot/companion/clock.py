@@ -3,9 +3,9 @@
 ``Clock.now()`` is seconds since the clock started; ``await clock.sleep_until(t)`` returns at
 companion time ``t`` (immediately when it is past).  The loop computes its deadlines as
 ``t0 + k * period`` and sleeps until them, so it never drifts.  ``RealTimeClock`` follows the
-monotonic wall clock (optionally ``speedup`` times as fast); the bundled SITL's lockstep clock is
-``autopilot.companion.bundled.LockstepClock``.  Nothing else in the companion reads wall time for
-its logic (wall time is only measured, for the loop's timing statistics).
+monotonic wall clock (real vehicles); the bundled SITL's clocks follow its simulation time
+(``autopilot.companion.bundled``: ``SimulationClock``, ``LockstepClock``).  Nothing else in the
+companion reads wall time for its logic (wall time is only measured, for the timing statistics).
 """
 
 from __future__ import annotations
@@ -26,26 +26,23 @@ class Clock(Protocol):
 
 
 class RealTimeClock:
-    """Monotonic wall time times ``speedup``.
+    """Monotonic wall time.
 
     ``sleep_until`` sleeps in the event loop until ``spin_s`` (wall) before the deadline, then
     yields to the loop until the deadline passes: epoll's millisecond timeout alone wakes up to
     1 ms late, the spin keeps the wake-up within tens of microseconds while other tasks still run.
     """
 
-    def __init__(self, speedup: float = 1.0, spin_s: float = 0.002) -> None:
-        if not speedup > 0.0:
-            raise ValueError(f"speedup must be > 0, got {speedup}")
-        self.speedup = speedup
+    def __init__(self, spin_s: float = 0.002) -> None:
         self.spin_s = spin_s
         self._wall0 = time.monotonic()
         self.unix_epoch_s = time.time()
 
     def now(self) -> float:
-        return (time.monotonic() - self._wall0) * self.speedup
+        return time.monotonic() - self._wall0
 
     async def sleep_until(self, t: float) -> None:
-        wall_deadline = self._wall0 + t / self.speedup
+        wall_deadline = self._wall0 + t
         remaining = wall_deadline - time.monotonic()
         if remaining > self.spin_s:
             await asyncio.sleep(remaining - self.spin_s)

@@ -35,23 +35,17 @@ def encode_param(vehicle: Vehicle, value: float, param_type: int) -> float:
     return float(value)
 
 
-async def _exchange(vehicle: Vehicle, name: str, request: MAVLinkMessage, timeout_s: float,
-                    attempts: int) -> MAVLinkMessage:
+async def read_param(vehicle: Vehicle, name: str, *, timeout_s: float = PARAM_TIMEOUT_S,
+                     attempts: int = PARAM_ATTEMPTS) -> tuple[float, int]:
+    """(value, MAV_PARAM_TYPE) of parameter ``name``; ``LinkTimeout`` if it never answers."""
+    request = mavlink.MAVLink_param_request_read_message(vehicle.system_id, vehicle.component_id, name.encode(), -1)
     for _ in range(attempts):
         vehicle.connection.send(request, target=vehicle.source)
         try:  # subscribes before the event loop runs again, so the answer cannot be missed
-            return await vehicle.connection.wait_message(
+            message = await vehicle.connection.wait_message(
                 "PARAM_VALUE", system_id=vehicle.system_id, component_id=vehicle.component_id, timeout=timeout_s,
                 predicate=lambda m: m.param_id.rstrip("\0") == name)
         except LinkTimeout:
             continue
+        return decode_param(vehicle, message), message.param_type
     raise LinkTimeout(vehicle.name, f"PARAM_VALUE {name}", timeout_s * attempts)
-
-
-async def read_param(vehicle: Vehicle, name: str, *, timeout_s: float = PARAM_TIMEOUT_S,
-                     attempts: int = PARAM_ATTEMPTS) -> tuple[float, int]:
-    """(value, MAV_PARAM_TYPE) of parameter ``name``."""
-    request = mavlink.MAVLink_param_request_read_message(vehicle.system_id, vehicle.component_id, name.encode(), -1)
-    message = await _exchange(vehicle, name, request, timeout_s, attempts)
-    return decode_param(vehicle, message), message.param_type
-

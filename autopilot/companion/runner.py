@@ -357,6 +357,8 @@ class Companion:
             for craft in self.crafts:
                 if craft.clock_offset is not None:
                     craft.clock_offset.close()
+                if craft.vehicle is not None:
+                    craft.vehicle.close()  # its watchdog, TIMESYNC and streams (the connection stays open)
 
     async def _script(self) -> None:
         await self._each(self._connect)

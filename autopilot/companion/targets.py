@@ -3,6 +3,7 @@
 A URL is a link URL (``udpin://HOST:PORT``, ``udpout://``, ``tcp://``, ``serial:///dev/X:BAUD``),
 optionally followed by ``#SYSID`` to pick one autopilot on a connection several vehicles share
 (behind mavlink-router); vehicles with the same URL share one connection and one .tlog.
+``free_port_block`` finds loopback ports for the bundled SITL (in process or a child process).
 """
 
 from __future__ import annotations

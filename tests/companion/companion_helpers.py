@@ -12,7 +12,7 @@ from pymavlink import mavutil
 
 from autopilot.companion.bundled import BundledVehicles, bundled_vehicles
 from autopilot.companion.runner import Companion, FlyOptions
-from autopilot.mission import Mission, load_mission, parse_mission
+from autopilot.mission import Mission, parse_mission
 
 PAPER = Path(__file__).resolve().parents[2] / "missions" / "paper-spiral.toml"
 GCS_SYSTEM = 255
@@ -102,6 +102,3 @@ def mode_requests(messages: list[Any], mode: tuple[int, int] | int) -> list[Any]
             if m.command == mavutil.mavlink.MAV_CMD_DO_SET_MODE and round(m.param2) == main
             and (sub is None or round(m.param3) == sub)]
 
-
-__all__ = ["GCS_SYSTEM", "LAND", "LOITER", "OFFBOARD_MAIN_MODE", "PAPER", "hover_mission", "load_mission",
-           "lockstep_flight", "mode_requests", "read_tlog", "received", "sent", "short_paper_mission", "with_duration"]
