@@ -17,19 +17,10 @@ import numpy as np
 import pymap3d
 
 from autopilot.control.loop import M_EUL, M_POS, M_RATE, M_SPEED, M_VEL
+from autopilot.control.rotation import Vector3, euler_rates
 from link import Attitude, Home, PositionNed
-
-Vector3 = tuple[float, float, float]
 assert (M_POS, M_VEL, M_EUL, M_RATE, M_SPEED) == (0, 3, 6, 9, 12), "MeasuredState.fill writes the row in order"
 
-
-def euler_rates(roll: float, pitch: float, body_rates: Vector3) -> Vector3:
-    """ZYX Euler-angle rates of the FRD body rates (p, q, r) at ``roll``, ``pitch``."""
-    p, q, r = body_rates
-    s_r, c_r = math.sin(roll), math.cos(roll)
-    c_p = max(math.cos(pitch), 1e-3)
-    a = q * s_r + r * c_r
-    return p + a * math.sin(pitch) / c_p, q * c_r - r * s_r, a / c_p
 
 
 class MeasuredState:

@@ -51,6 +51,16 @@ def body_rates(euler: Vector3, euler_rates: Vector3) -> Vector3:
     )
 
 
+def euler_rates(roll: float, pitch: float, rates_frd: Vector3) -> Vector3:
+    """ZYX Euler-angle rates of the FRD body rates (p, q, r) at ``roll``, ``pitch`` (inverse of
+    ``body_rates``; the pitch cosine is floored at 1e-3 so it stays finite near +-90 deg)."""
+    p, q, r = rates_frd
+    s_r, c_r = math.sin(roll), math.cos(roll)
+    c_p = max(math.cos(pitch), 1e-3)
+    a = q * s_r + r * c_r
+    return p + a * math.sin(pitch) / c_p, q * c_r - r * s_r, a / c_p
+
+
 def ned_to_heading_frame(yaw: float, v: Vector3) -> Vector3:
     """``v`` (NED) in the frame turned by ``yaw`` about down: forward, right, down."""
     c, s = math.cos(yaw), math.sin(yaw)

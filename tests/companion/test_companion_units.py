@@ -12,7 +12,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.cli import main
 from autopilot.companion.clock_sync import ClockOffset
 from autopilot.companion.flight_modes import flight_modes
-from autopilot.companion.measurement import MeasuredState, euler_rates
+from autopilot.companion.measurement import MeasuredState
+from autopilot.control.rotation import euler_rates
 from autopilot.companion.paths import (
     PathError, Quintic, approach_plan, check_separation, raise_references, rest_state, start_slots,
 )
