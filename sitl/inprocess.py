@@ -92,7 +92,7 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     n_v = len(vehicles)
     rovers = [i for i, k in enumerate(kinds) if k == "rover"]
     nq, nr = n_v - len(rovers), len(rovers)
-    arr = K.KernelArrays(nq, nr, n_v, n_steps, delay_steps + 2, n_steps // log_every + 1)
+    arr = K.KernelArrays(nq, nr, n_v, delay_steps + 2, n_steps // log_every + 1)
     arr.sp_now[:] = loop.sp
     airframe: QuadParams = mission.airframe
     plant = (airframe.model_vector(mission.plant.a_scale, mission.plant.b_scale)

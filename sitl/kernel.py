@@ -168,7 +168,7 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_ho
 class KernelArrays:
     """Preallocated arrays of one scenario, built by ``sitl.inprocess``."""
 
-    def __init__(self, n_quads: int, n_rovers: int, n_vehicles: int, n_steps: int, hist_len: int, n_log: int):
+    def __init__(self, n_quads: int, n_rovers: int, n_vehicles: int, hist_len: int, n_log: int):
         self.quad_x = np.zeros((n_quads, Q_N))
         self.rover_x = np.zeros((n_rovers, R_N))
         self.meas_hist = np.zeros((n_vehicles, hist_len, M_N))

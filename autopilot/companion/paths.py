@@ -18,7 +18,7 @@ import numpy as np
 
 from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, REF_YAW_RATE
 from autopilot.control.loop import KIND_QUAD, M_EUL, M_POS
-from autopilot.control.trajectory import ReferenceSamples, Trajectory, _quintic_coefficients
+from autopilot.control.trajectory import ReferenceSamples, Trajectory, quintic_coefficients
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
 
@@ -49,7 +49,7 @@ class Quintic(Trajectory):
         accs = [*range(REF_ACC, REF_ACC + 3), REF_YAW_ACC]
         end_pos = e[axes].copy()
         end_pos[3] = s[REF_YAW] + math.remainder(e[REF_YAW] - s[REF_YAW], 2.0 * math.pi)  # the short way round
-        c = _quintic_coefficients(s[axes], s[rates], s[accs], end_pos, e[rates], e[accs], self.duration)
+        c = quintic_coefficients(s[axes], s[rates], s[accs], end_pos, e[rates], e[accs], self.duration)
         p = sum(c[k] * t**k for k in range(6))
         v = sum(k * c[k] * t ** (k - 1) for k in range(1, 6))
         a = sum(k * (k - 1) * c[k] * t ** (k - 2) for k in range(2, 6))

@@ -81,7 +81,7 @@ class Spiral(Trajectory):
         )
 
 
-def _quintic_coefficients(p0, v0, a0, p1, v1, a1, T):
+def quintic_coefficients(p0, v0, a0, p1, v1, a1, T):
     """Coefficients c0..c5 (per axis, shape (6, dims)) of the quintic Hermite over [0, T]."""
     T2, T3, T4, T5 = T * T, T**3, T**4, T**5
     c0, c1, c2 = p0, v0, 0.5 * a0
@@ -132,7 +132,7 @@ class WaypointPath(Trajectory):
             vel[1:-1] = (knots[2:] - knots[:-2]) / (self.times[2:] - self.times[:-2])[:, None]
         zero = np.zeros(knots.shape[1])
         coeffs = [
-            _quintic_coefficients(knots[k], vel[k], zero, knots[k + 1], vel[k + 1], zero, self.times[k + 1] - self.times[k])
+            quintic_coefficients(knots[k], vel[k], zero, knots[k + 1], vel[k + 1], zero, self.times[k + 1] - self.times[k])
             for k in range(pts.shape[0] - 1)
         ]
         object.__setattr__(self, "_coeffs", np.stack(coeffs))  # (segments, 6, 4)
