@@ -11,14 +11,29 @@ from __future__ import annotations
 import logging
 from enum import IntEnum
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink  # type: ignore[import-untyped]
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-__all__ = ["LandedState", "MAVLinkMessage", "MavResult", "command_name", "enum_name", "mavlink", "message_id"]
+__all__ = [
+    "LandedState",
+    "MAVLinkMessage",
+    "MavResult",
+    "Quaternion",
+    "Vector3",
+    "command_name",
+    "enum_name",
+    "mavlink",
+    "message_id",
+]
 
 _log = logging.getLogger(__name__)
 
 MAVLinkMessage = mavlink.MAVLink_message
 """Base class of every decoded or encodable MAVLink message."""
+
+Quaternion = tuple[float, float, float, float]
+"""Attitude quaternion as MAVLink carries it: Hamilton, ``(w, x, y, z)``, rotating body FRD to NED."""
+
+Vector3 = tuple[float, float, float]
 
 
 class MavResult(IntEnum):

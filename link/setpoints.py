@@ -18,8 +18,7 @@ from collections.abc import Callable, Iterable
 from enum import IntEnum
 
 from .connection import Connection
-from .dialect import MAVLinkMessage, mavlink
-from .quaternion import Quaternion, Vector3, normalized
+from .dialect import MAVLinkMessage, Quaternion, Vector3, mavlink
 from .stats import Source
 
 __all__ = ["AttitudeStream", "PositionStream", "SetpointStream", "VelocityFrame", "VelocityStream"]
@@ -69,6 +68,15 @@ def _finite(name: str, values: Iterable[float]) -> tuple[float, ...]:
 def _vector(name: str, values: Iterable[float]) -> Vector3:
     x, y, z = _finite(name, values)
     return x, y, z
+
+
+def _unit_quaternion(q: Quaternion) -> Quaternion:
+    """``q`` scaled to unit norm; ``ValueError`` for a zero or non-finite quaternion."""
+    norm = math.hypot(*q)
+    if not math.isfinite(norm) or norm < 1e-9:
+        raise ValueError(f"quaternion {q} cannot be normalized")
+    w, x, y, z = (c / norm for c in q)
+    return w, x, y, z
 
 
 class SetpointStream:
@@ -142,7 +150,7 @@ class AttitudeStream(SetpointStream):
 
     def update(self, q_wxyz: Quaternion, thrust_normalized: float, body_rates: Vector3 | None = None) -> None:
         """Set attitude (quaternion w, x, y, z; normalized here), thrust in [-1, 1], optional body rates (rad/s)."""
-        w, x, y, z = normalized(q_wxyz)
+        w, x, y, z = _unit_quaternion(q_wxyz)
         (thrust,) = _finite("thrust", (thrust_normalized,))
         if not -1.0 <= thrust <= 1.0:
             raise ValueError(f"normalized thrust must be within [-1, 1], got {thrust}")

@@ -10,12 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
-from .dialect import LandedState, MAVLinkMessage, mavlink
+from pymavlink.quaternion import QuaternionBase
+
+from .dialect import LandedState, MAVLinkMessage, Quaternion, Vector3, mavlink
 from .modes import decode_mode
-from .quaternion import Quaternion, Vector3, euler_to_quaternion, quaternion_to_euler, rotate
 
 __all__ = [
     "TELEMETRY_DECODERS",
@@ -185,6 +186,43 @@ def _local_position_ned(msg: MAVLinkMessage, received_at: float) -> PositionNed:
     )
 
 
+# Attitude conversions are pymavlink's (Hamilton (w, x, y, z), aerospace Z-Y-X Euler angles, body FRD -> NED).
+# Its QuaternionBase asserts a unit norm, so received quaternions are normalized first; an unusable one
+# (zero or not finite: PX4 sends NaN for an unknown attitude) gives NaN results instead.
+_NAN3: Vector3 = (math.nan, math.nan, math.nan)
+
+
+def _unit(q: Iterable[float]) -> QuaternionBase | None:
+    w, x, y, z = q
+    norm = math.hypot(w, x, y, z)
+    if not math.isfinite(norm) or norm < 1e-9:
+        return None
+    return QuaternionBase([w / norm, x / norm, y / norm, z / norm])
+
+
+def _floats3(values: Iterable[float]) -> Vector3:
+    a, b, c = (float(value) for value in values)
+    return a, b, c
+
+
+def _quaternion_of_euler(roll: float, pitch: float, yaw: float) -> Quaternion:
+    if not (math.isfinite(roll) and math.isfinite(pitch) and math.isfinite(yaw)):
+        return math.nan, math.nan, math.nan, math.nan
+    w, x, y, z = (float(c) for c in QuaternionBase([roll, pitch, yaw]).q)
+    return w, x, y, z
+
+
+def _euler_of_quaternion(q: Quaternion) -> Vector3:
+    unit = _unit(q)
+    return _NAN3 if unit is None else _floats3(unit.euler)
+
+
+def _rotate(q: Iterable[float], v: Vector3) -> Vector3:
+    """``v`` rotated by attitude quaternion ``q``: a body-frame vector in NED."""
+    unit = _unit(q)
+    return _NAN3 if unit is None else _floats3(unit.transform(v))
+
+
 _BODY_VELOCITY_FRAMES = frozenset({mavlink.MAV_FRAME_BODY_FRD, mavlink.MAV_FRAME_BODY_NED})
 
 
@@ -194,8 +232,7 @@ def _odometry(msg: MAVLinkMessage, received_at: float) -> PositionNed | None:
         return None
     velocity: Vector3 = (msg.vx, msg.vy, msg.vz)
     if msg.child_frame_id in _BODY_VELOCITY_FRAMES:
-        w, x, y, z = msg.q
-        velocity = rotate((w, x, y, z), velocity)
+        velocity = _rotate(msg.q, velocity)
     elif msg.child_frame_id != mavlink.MAV_FRAME_LOCAL_NED:
         return None
     return PositionNed(
@@ -211,7 +248,7 @@ def _attitude(msg: MAVLinkMessage, received_at: float) -> Attitude:
     return Attitude(
         received_at=received_at,
         time_boot_ms=msg.time_boot_ms,
-        quaternion=euler_to_quaternion(msg.roll, msg.pitch, msg.yaw),
+        quaternion=_quaternion_of_euler(msg.roll, msg.pitch, msg.yaw),
         roll=msg.roll,
         pitch=msg.pitch,
         yaw=msg.yaw,
@@ -221,7 +258,7 @@ def _attitude(msg: MAVLinkMessage, received_at: float) -> Attitude:
 
 def _attitude_quaternion(msg: MAVLinkMessage, received_at: float) -> Attitude:
     q: Quaternion = (msg.q1, msg.q2, msg.q3, msg.q4)
-    roll, pitch, yaw = quaternion_to_euler(q)
+    roll, pitch, yaw = _euler_of_quaternion(q)
     return Attitude(
         received_at=received_at,
         time_boot_ms=msg.time_boot_ms,

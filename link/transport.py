@@ -145,7 +145,7 @@ class StreamTransport(Transport, asyncio.Protocol):
     ) -> StreamTransport:
         """Open a serial device (POSIX): pyserial configures the line, asyncio pipes move the bytes."""
         try:
-            import serial  # type: ignore[import-untyped]
+            import serial
         except ImportError as error:
             raise ImportError(
                 "serial:// URLs need pyserial; install it with: pip install 'mavformation[serial]'"
@@ -154,7 +154,8 @@ class StreamTransport(Transport, asyncio.Protocol):
         protocol = cls(stats, on_message, on_lost)
         with contextlib.ExitStack() as cleanup:
             port = cleanup.enter_context(serial.Serial(device, baudrate))
-            writer_file = cleanup.enter_context(open(os.dup(port.fileno()), "wb", buffering=0))
+            # open() only wraps a duplicated descriptor here: no filesystem access that could block.
+            writer_file = cleanup.enter_context(open(os.dup(port.fileno()), "wb", buffering=0))  # noqa: ASYNC230
             protocol._writer, _ = await loop.connect_write_pipe(asyncio.BaseProtocol, writer_file)
             cleanup.callback(protocol.close)
             await loop.connect_read_pipe(lambda: protocol, port)

@@ -9,9 +9,9 @@ import pytest
 from link_fake_autopilot import FakeAutopilot
 from link_test_helpers import SpawnFake, start_endless_wait
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from pymavlink.quaternion import QuaternionBase
 
 from link import Connection, LandedState, LinkError, LinkTimeout, Vehicle, wait_vehicle
-from link.quaternion import euler_to_quaternion
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(20)]
 
@@ -48,7 +48,7 @@ async def test_heartbeat_fields(vehicle: Vehicle) -> None:
 async def test_telemetry_samples_in_si_units_with_both_timestamps(connection: Connection, fake: FakeAutopilot) -> None:
     clock = ManualClock(42.0)
     vehicle = Vehicle(connection, clock=clock)
-    q = euler_to_quaternion(0.1, -0.2, 1.5)
+    q = tuple(QuaternionBase([0.1, -0.2, 1.5]).q)
     fake.send(mavlink.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -3.0, 0.5, 0.0, -0.1))
     fake.send(mavlink.MAVLink_attitude_quaternion_message(1001, *q, 0.01, 0.02, 0.03, [0.0] * 4))
     fake.send(
@@ -100,7 +100,7 @@ async def test_attitude_from_euler_and_odometry_body_velocity(vehicle: Vehicle, 
     await received(vehicle, fake, mavlink.MAVLink_attitude_message(5, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.0))
     assert vehicle.attitude is not None
     assert vehicle.attitude.quaternion == pytest.approx((math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)))
-    yaw_east = euler_to_quaternion(0.0, 0.0, math.pi / 2)
+    yaw_east = tuple(QuaternionBase([0.0, 0.0, math.pi / 2]).q)
     odometry = mavlink.MAVLink_odometry_message(
         7_000,
         mavlink.MAV_FRAME_LOCAL_NED,
