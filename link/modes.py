@@ -6,7 +6,9 @@ Pure functions, no I/O.  Canonical names are PX4's (``"OFFBOARD"``,
 
 PX4 packs its mode into HEARTBEAT.custom_mode as main mode in bits 16-23 and
 sub mode (used by AUTO) in bits 24-31; MAV_CMD_DO_SET_MODE takes them as
-param2 and param3.  ArduPilot's custom_mode is the mode number of the
+param2 and param3.  The mode numbers are pymavlink's (``mavutil``'s
+``PX4_CUSTOM_MAIN_MODE_*`` / ``PX4_CUSTOM_SUB_MODE_AUTO_*``), the one copy of
+PX4's table this project has (``sitl.modes`` uses it too).  ArduPilot's custom_mode is the mode number of the
 firmware (Copter and Rover number their modes differently), sent as param2.
 """
 
@@ -15,6 +17,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
+
+from pymavlink import mavutil
 
 from .dialect import enum_name, mavlink
 
@@ -35,23 +39,41 @@ UNKNOWN_MODE = "UNKNOWN"
 _PX4_MAIN_SHIFT = 16
 _PX4_SUB_SHIFT = 24
 
-_PX4_MODES: Mapping[str, tuple[int, int]] = {
-    "MANUAL": (1, 0),
-    "ALTCTL": (2, 0),
-    "POSCTL": (3, 0),
-    "AUTO.READY": (4, 1),
-    "AUTO.TAKEOFF": (4, 2),
-    "AUTO.LOITER": (4, 3),
-    "AUTO.MISSION": (4, 4),
-    "AUTO.RTL": (4, 5),
-    "AUTO.LAND": (4, 6),
-    "AUTO.FOLLOW_TARGET": (4, 8),
-    "AUTO.PRECLAND": (4, 9),
-    "ACRO": (5, 0),
-    "OFFBOARD": (6, 0),
-    "STABILIZED": (7, 0),
-    "RATTITUDE": (8, 0),
+
+def _px4_modes_from_pymavlink() -> dict[str, tuple[int, int]]:
+    """PX4's ``(main mode, sub mode)`` pairs, named as PX4 names them, from pymavlink's copy of px4_custom_mode.h.
+
+    ``PX4_CUSTOM_MAIN_MODE_<NAME>`` gives ``<NAME>`` (sub mode 0) and ``PX4_CUSTOM_SUB_MODE_AUTO_<NAME>``
+    gives ``AUTO.<NAME>``; ordered by (main, sub).
+    """
+    constants = vars(mavutil)
+    main_prefix, auto_prefix = "PX4_CUSTOM_MAIN_MODE_", "PX4_CUSTOM_SUB_MODE_AUTO_"
+    auto = int(mavutil.PX4_CUSTOM_MAIN_MODE_AUTO)
+    modes = {
+        name.removeprefix(main_prefix): (int(value), 0)
+        for name, value in constants.items()
+        if name.startswith(main_prefix) and value != auto
+    }
+    modes.update(
+        (f"AUTO.{name.removeprefix(auto_prefix)}", (auto, int(value)))
+        for name, value in constants.items()
+        if name.startswith(auto_prefix)
+    )
+    for name, main_sub in _PX4_MODES_MISSING_FROM_PYMAVLINK.items():
+        modes.setdefault(name, main_sub)
+    for name in _PX4_MODES_RETIRED:
+        modes.pop(name, None)
+    return dict(sorted(modes.items(), key=lambda item: item[1]))
+
+
+# pymavlink (2.4.x) lacks PX4's precision-land sub mode; pymavlink's value wins once it has one.
+_PX4_MODES_MISSING_FROM_PYMAVLINK: Mapping[str, tuple[int, int]] = {
+    "AUTO.PRECLAND": (int(mavutil.PX4_CUSTOM_MAIN_MODE_AUTO), 9),
 }
+# Return-to-ground-station: removed from PX4 (its sub mode number is reserved), still in pymavlink.
+_PX4_MODES_RETIRED = frozenset({"AUTO.RTGS"})
+
+_PX4_MODES: Mapping[str, tuple[int, int]] = _px4_modes_from_pymavlink()
 
 _MULTIROTOR_TYPES = frozenset(
     {

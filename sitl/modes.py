@@ -1,37 +1,49 @@
 """PX4 flight modes as HEARTBEAT.custom_mode and MAV_CMD_DO_SET_MODE encode them.
 
 custom_mode = main mode << 16 | sub mode << 24; DO_SET_MODE carries main and sub mode in param2
-and param3 with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in param1.
+and param3 with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in param1.  The mode numbers are pymavlink's
+(``mavutil.PX4_CUSTOM_MAIN_MODE_*`` / ``PX4_CUSTOM_SUB_MODE_AUTO_*``), the project's one copy of PX4's
+table (``link.modes`` uses it too); this SITL emulates the subset below.
 """
 
 from __future__ import annotations
 
 from enum import Enum
 
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 _MAIN_SHIFT = 16
 _SUB_SHIFT = 24
 
+_AUTO: int = mavutil.PX4_CUSTOM_MAIN_MODE_AUTO
+_OFFBOARD: int = mavutil.PX4_CUSTOM_MAIN_MODE_OFFBOARD
+
+_MANUAL_FLAGS: int = mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+_STABILIZE_FLAG: int = mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+_AUTO_FLAGS: int = mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | _STABILIZE_FLAG
+
 
 class Mode(Enum):
     """(main mode, sub mode) of PX4's commander."""
 
-    MANUAL = (1, 0)
-    ALTCTL = (2, 0)
-    POSCTL = (3, 0)
-    AUTO_READY = (4, 1)
-    AUTO_TAKEOFF = (4, 2)
-    AUTO_LOITER = (4, 3)
-    AUTO_MISSION = (4, 4)
-    AUTO_RTL = (4, 5)
-    AUTO_LAND = (4, 6)
-    ACRO = (5, 0)
-    OFFBOARD = (6, 0)
-    STABILIZED = (7, 0)
+    MANUAL = (mavutil.PX4_CUSTOM_MAIN_MODE_MANUAL, 0)
+    ALTCTL = (mavutil.PX4_CUSTOM_MAIN_MODE_ALTCTL, 0)
+    POSCTL = (mavutil.PX4_CUSTOM_MAIN_MODE_POSCTL, 0)
+    AUTO_READY = (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_READY)
+    AUTO_TAKEOFF = (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_TAKEOFF)
+    AUTO_LOITER = (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LOITER)
+    AUTO_MISSION = (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_MISSION)
+    AUTO_RTL = (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_RTL)
+    AUTO_LAND = (_AUTO, mavutil.PX4_CUSTOM_SUB_MODE_AUTO_LAND)
+    ACRO = (mavutil.PX4_CUSTOM_MAIN_MODE_ACRO, 0)
+    OFFBOARD = (_OFFBOARD, 0)
+    STABILIZED = (mavutil.PX4_CUSTOM_MAIN_MODE_STABILIZED, 0)
 
     @property
     def custom_mode(self) -> int:
+        main: int
+        sub: int
         main, sub = self.value
         return (main << _MAIN_SHIFT) | (sub << _SUB_SHIFT)
 
@@ -43,12 +55,11 @@ class Mode(Enum):
     @property
     def base_mode_flags(self) -> int:
         """HEARTBEAT.base_mode bits of this mode besides CUSTOM_MODE_ENABLED and SAFETY_ARMED."""
-        if self.value[0] in (4, 6):
-            return (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
-                    | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
+        if self.value[0] in (_AUTO, _OFFBOARD):
+            return _AUTO_FLAGS
         if self is Mode.MANUAL or self is Mode.ACRO:
-            return mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
-        return mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
+            return _MANUAL_FLAGS
+        return _MANUAL_FLAGS | _STABILIZE_FLAG
 
     @classmethod
     def from_main_sub(cls, main: int, sub: int) -> Mode | None:
