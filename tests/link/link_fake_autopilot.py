@@ -89,7 +89,8 @@ class FakeAutopilot:
         self._output = lambda data: transport.sendto(data, self.remote) if self.remote is not None else None
         self._closers.append(transport.close)
         self._start_heartbeat()
-        return transport.get_extra_info("sockname")
+        host, port = transport.get_extra_info("sockname")
+        return str(host), int(port)
 
     async def start_tcp_server(self) -> int:
         """Listen on 127.0.0.1:0 for one TCP client; returns the port."""
@@ -108,7 +109,7 @@ class FakeAutopilot:
         server = await loop.create_server(Protocol, LOOPBACK, 0)
         self._closers.append(server.close)
         self._start_heartbeat()
-        return server.sockets[0].getsockname()[1]
+        return int(server.sockets[0].getsockname()[1])
 
     async def start_pty(self) -> str:
         """Serve on the master side of a new pseudo-terminal; returns the slave device path."""
@@ -155,7 +156,7 @@ class FakeAutopilot:
         encoder = self._encoders.get(source)
         if encoder is None:
             encoder = self._encoders[source] = mavlink.MAVLink(None, source, self.component_id)
-        packet = message.pack(encoder)
+        packet: bytes = message.pack(encoder)
         encoder.seq = (encoder.seq + 1) % 256
         return packet
 

@@ -81,14 +81,12 @@ async def test_telemetry_samples_in_si_units_with_both_timestamps(connection: Co
     assert global_position.velocity_ned == pytest.approx((1.0, -0.5, 0.2))
     gps = vehicle.gps
     assert gps is not None and gps.time_usec == 5_000_000
-    assert (gps.fix_type, gps.satellites_visible, gps.eph_m, gps.epv_m) == (3, 12, pytest.approx(1.2), None)
+    assert (gps.fix_type, gps.satellites_visible, gps.epv_m) == (3, 12, None)
+    assert gps.eph_m == pytest.approx(1.2)
     sys_status = vehicle.sys_status
     assert sys_status is not None
-    assert (sys_status.voltage_v, sys_status.current_a, sys_status.battery_remaining_pct) == (
-        pytest.approx(12.6),
-        pytest.approx(10.5),
-        80,
-    )
+    assert (sys_status.voltage_v, sys_status.current_a) == pytest.approx((12.6, 10.5))
+    assert sys_status.battery_remaining_pct == 80
     battery = vehicle.battery
     assert battery is not None and battery.voltage_v == pytest.approx(12.6) and battery.current_a == pytest.approx(10.0)
     assert battery.remaining_pct == 75
