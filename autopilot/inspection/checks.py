@@ -21,6 +21,7 @@ from ..control.trajectory import ReferenceSamples
 from ..mission import Mission, MissionError
 from .coverage import CoverageReport, track_coverage
 from .path import slot_reference
+from .schema import InspectionConfig
 
 SAMPLE_DT_S = 0.05
 DEFAULT_MIN_SEPARATION_M = 1.0  # for missions without an [inspection] section
@@ -78,8 +79,8 @@ def airframe_accel_mps2(mission: Mission) -> float:
     return min(g * math.tan(mission.limits.tilt_max), math.sqrt(max(thrust_max**2 - g * g, 0.0)))
 
 
-def _check_vehicle_limits(mission: Mission) -> None:
-    lim = mission.inspection.limits
+def _check_vehicle_limits(mission: Mission, cfg: InspectionConfig) -> None:
+    lim = cfg.limits
     capability = airframe_accel_mps2(mission)
     if lim.quad_accel_mps2 > capability:
         raise _fail(mission, f"inspection.limits.quad_accel_mps2: {lim.quad_accel_mps2:g} m/s^2 exceeds the "
@@ -92,8 +93,8 @@ def _check_vehicle_limits(mission: Mission) -> None:
             raise _fail(mission, f"inspection.limits.{key}: {value:g} exceeds {bound_key} = {bound:g}")
 
 
-def _check_reference_limits(mission: Mission, refs: dict[str, ReferenceSamples]) -> None:
-    lim = mission.inspection.limits
+def _check_reference_limits(mission: Mission, cfg: InspectionConfig, refs: dict[str, ReferenceSamples]) -> None:
+    lim = cfg.limits
     for v in mission.vehicles:
         ref = refs[v.name]
         magnitudes = {"speed_mps": ("speed", "m/s", np.linalg.norm(ref.vel, axis=1)),
@@ -108,9 +109,9 @@ def _check_reference_limits(mission: Mission, refs: dict[str, ReferenceSamples])
                                      f"{unit} at t = {ref.t[i]:.1f} s (limit {limit:g})")
 
 
-def _check_geofence(mission: Mission, refs: dict[str, ReferenceSamples]) -> None:
+def _check_geofence(mission: Mission, cfg: InspectionConfig, refs: dict[str, ReferenceSamples]) -> None:
     plan = mission.inspection_plan
-    ceiling = mission.inspection.geofence.max_altitude_m
+    ceiling = cfg.geofence.max_altitude_m
     for name, ref in refs.items():
         outside = ~shapely.contains_xy(plan.geofence, ref.pos[:, 0], ref.pos[:, 1])
         if outside.any():
@@ -124,8 +125,8 @@ def _check_geofence(mission: Mission, refs: dict[str, ReferenceSamples]) -> None
                                  f"{altitude[i]:.1f} m at t = {ref.t[i]:.1f} s (ceiling {ceiling:g} m)")
 
 
-def _check_clearance(mission: Mission, refs: dict[str, ReferenceSamples]) -> None:
-    cfg, plan = mission.inspection, mission.inspection_plan
+def _check_clearance(mission: Mission, cfg: InspectionConfig, refs: dict[str, ReferenceSamples]) -> None:
+    plan = mission.inspection_plan
     key = "inspection.leader_path_file" if cfg.leader_path_file else "inspection.height_above_panels_m"
     for name in plan.quads:
         height = plan.park.panel_top_down_m - refs[name].pos[:, 2]
@@ -154,11 +155,11 @@ def check_mission(mission: Mission) -> PlanSummary:
     if mission.duration_s < plan.duration_s:
         raise _fail(mission, f"duration_s: {mission.duration_s:g} s ends before the plan ({plan.duration_s:.1f} s); "
                              "omit duration_s to fly the whole plan")
-    _check_vehicle_limits(mission)
-    _check_reference_limits(mission, refs)
+    _check_vehicle_limits(mission, cfg)
+    _check_reference_limits(mission, cfg, refs)
     separation = _min_separation(mission, refs, cfg.min_separation_m, "inspection.min_separation_m")
-    _check_geofence(mission, refs)
-    _check_clearance(mission, refs)
+    _check_geofence(mission, cfg, refs)
+    _check_clearance(mission, cfg, refs)
     report = planned_coverage(mission, refs)
     if report.fraction < cfg.min_coverage:
         worst = int(np.argmin(report.per_row))

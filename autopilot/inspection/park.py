@@ -12,6 +12,7 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import shapely
@@ -78,6 +79,8 @@ def _parametric_rows(cfg: ParkConfig) -> tuple[list[tuple[Polygon, str]], float]
     for key in ("row_length_m", "row_pitch_m", "panel_width_m"):
         if getattr(cfg, key) is None:
             raise ConfigError(f"inspection.park.{key}: missing required key for a parametric park (a number)")
+    assert cfg.row_length_m is not None and cfg.row_pitch_m is not None and cfg.panel_width_m is not None
+    assert cfg.rows is not None
     az = math.radians(cfg.azimuth_deg)
     along = np.array([math.cos(az), math.sin(az)])
     across = np.array([-math.sin(az), math.cos(az)])
@@ -102,34 +105,44 @@ def _polygon(ne: np.ndarray, holes: list[np.ndarray], where: str) -> Polygon:
     return poly
 
 
-def _geojson_rows(path: Path, frame: LocalFrame) -> list[tuple[Polygon, str]]:
+def _read_geojson(path: Path) -> Any:
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"inspection.park.geojson: no such file {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"inspection.park.geojson: cannot read {path}: {exc}") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(f"inspection.park.geojson: {path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+
+
+def _feature_rows(feature: Any, frame: LocalFrame, where: str) -> list[tuple[Polygon, str]]:
+    """The polygons of one GeoJSON feature (a Polygon or a MultiPolygon of [lon, lat] rings)."""
+    geom = feature.get("geometry") if isinstance(feature, dict) else None
+    kind = geom.get("type") if isinstance(geom, dict) else None
+    if geom is None or kind not in ("Polygon", "MultiPolygon"):
+        raise ConfigError(f"{where}: expected a Polygon or MultiPolygon geometry, got {kind!r}")
+    parts = [geom["coordinates"]] if kind == "Polygon" else geom["coordinates"]
+    rows = []
+    for k, rings in enumerate(parts):
+        label = where if kind == "Polygon" else f"{where}.coordinates[{k}]"
+        try:
+            ne = [frame.latlon_to_ne([(p[1], p[0]) for p in ring]) for ring in rings]
+        except (TypeError, IndexError, ValueError):
+            raise ConfigError(f"{label}: expected rings of [lon, lat] positions") from None
+        if not ne:
+            raise ConfigError(f"{label}: empty polygon")
+        rows.append((_polygon(ne[0], ne[1:], label), label))
+    return rows
+
+
+def _geojson_rows(path: Path, frame: LocalFrame) -> list[tuple[Polygon, str]]:
+    doc = _read_geojson(path)
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
         raise ConfigError(f"inspection.park.geojson: {path}: expected a GeoJSON FeatureCollection")
     rows = []
     for i, feature in enumerate(doc["features"]):
-        where = f"inspection.park.geojson: {path}: features[{i}]"
-        geom = feature.get("geometry") if isinstance(feature, dict) else None
-        kind = geom.get("type") if isinstance(geom, dict) else None
-        if kind not in ("Polygon", "MultiPolygon"):
-            raise ConfigError(f"{where}: expected a Polygon or MultiPolygon geometry, got {kind!r}")
-        parts = [geom["coordinates"]] if kind == "Polygon" else geom["coordinates"]
-        for k, rings in enumerate(parts):
-            label = where if kind == "Polygon" else f"{where}.coordinates[{k}]"
-            try:
-                ne = [frame.latlon_to_ne([(p[1], p[0]) for p in ring]) for ring in rings]
-            except (TypeError, IndexError, ValueError):
-                raise ConfigError(f"{label}: expected rings of [lon, lat] positions") from None
-            if not ne:
-                raise ConfigError(f"{label}: empty polygon")
-            rows.append((_polygon(ne[0], ne[1:], label), label))
+        rows += _feature_rows(feature, frame, f"inspection.park.geojson: {path}: features[{i}]")
     if not rows:
         raise ConfigError(f"inspection.park.geojson: {path}: no polygons")
     return rows
@@ -149,6 +162,35 @@ def _mean_direction(angles: list[float]) -> float:
     return (math.atan2(np.sin(doubled).mean(), np.cos(doubled).mean()) / 2.0) % math.pi
 
 
+def _surveyed_rows(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> tuple[list[tuple[Polygon, str]], float]:
+    """Rows given as lat/lon polygons or GeoJSON, and the park's azimuth (rows must be parallel)."""
+    if cfg.polygons:
+        rows = [(_polygon(frame.latlon_to_ne(p.latlon), [], f"inspection.park.polygons[{i}]"),
+                 f"inspection.park.polygons[{i}]") for i, p in enumerate(cfg.polygons)]
+    else:
+        assert cfg.geojson is not None
+        rows = _geojson_rows(mission_dir / cfg.geojson, frame)
+    directions = [_row_direction(p) for p, _ in rows]
+    azimuth = _mean_direction(directions)
+    for (_, where), d in zip(rows, directions, strict=True):
+        off = abs((d - azimuth + math.pi / 2) % math.pi - math.pi / 2)
+        if off > PARALLEL_TOLERANCE_RAD:
+            raise ConfigError(f"{where}: row is {math.degrees(off):.1f} deg off the park's direction "
+                              f"{math.degrees(azimuth):.1f} deg; rows must be parallel")
+    return rows, azimuth
+
+
+def _row_pitch(cfg: ParkConfig, rows: list[tuple[Polygon, str]], across: np.ndarray) -> float:
+    """The given pitch of a parametric park, else the median spacing of the rows (one row: its width)."""
+    if cfg.row_pitch_m is not None and cfg.rows is not None:
+        return cfg.row_pitch_m
+    if len(rows) > 1:
+        offsets = np.array([np.asarray(p.centroid.coords[0]) @ across for p, _ in rows])
+        return float(np.median(np.diff(offsets)))
+    coords = np.asarray(rows[0][0].exterior.coords) @ across
+    return float(coords.max() - coords.min())
+
+
 def build_park(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> Park:
     """The park's rows, numbered across the park; raises ``ConfigError`` for a bad layout."""
     given = [k for k, present in (("rows", cfg.rows is not None), ("polygons", bool(cfg.polygons)),
@@ -156,33 +198,11 @@ def build_park(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> Park:
     if len(given) != 1:
         raise ConfigError("inspection.park: give exactly one of rows (parametric), polygons or geojson"
                           + (f", got {' and '.join(given)}" if given else ""))
-    if cfg.rows is not None:
-        rows, azimuth = _parametric_rows(cfg)
-    else:
-        if cfg.polygons:
-            rows = [(_polygon(frame.latlon_to_ne(p.latlon), [], f"inspection.park.polygons[{i}]"),
-                     f"inspection.park.polygons[{i}]") for i, p in enumerate(cfg.polygons)]
-        else:
-            rows = _geojson_rows(mission_dir / cfg.geojson, frame)
-        directions = [_row_direction(p) for p, _ in rows]
-        azimuth = _mean_direction(directions)
-        for (_, where), d in zip(rows, directions):
-            off = abs((d - azimuth + math.pi / 2) % math.pi - math.pi / 2)
-            if off > PARALLEL_TOLERANCE_RAD:
-                raise ConfigError(f"{where}: row is {math.degrees(off):.1f} deg off the park's direction "
-                                  f"{math.degrees(azimuth):.1f} deg; rows must be parallel")
+    rows, azimuth = _parametric_rows(cfg) if cfg.rows is not None else _surveyed_rows(cfg, frame, mission_dir)
     across = np.array([-math.sin(azimuth), math.cos(azimuth)])
     rows.sort(key=lambda r: float(np.asarray(r[0].centroid.coords[0]) @ across))
-    for (a, wa), (b, wb) in zip(rows, rows[1:]):
+    for (a, wa), (b, wb) in zip(rows, rows[1:], strict=False):
         if a.intersects(b):
             raise ConfigError(f"{wb}: overlaps {wa}")
-    offsets = np.array([np.asarray(p.centroid.coords[0]) @ across for p, _ in rows])
-    if cfg.row_pitch_m is not None and cfg.rows is not None:
-        pitch = cfg.row_pitch_m
-    elif len(rows) > 1:
-        pitch = float(np.median(np.diff(offsets)))
-    else:
-        coords = np.asarray(rows[0][0].exterior.coords) @ across
-        pitch = float(coords.max() - coords.min())
     return Park(rows=tuple(PanelRow(i + 1, p, w) for i, (p, w) in enumerate(rows)), azimuth_rad=azimuth,
-                pitch_m=pitch, panel_height_m=cfg.panel_height_m)
+                pitch_m=_row_pitch(cfg, rows, across), panel_height_m=cfg.panel_height_m)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -101,18 +102,25 @@ def _read_plan(text: str, where: str) -> list[tuple[float, float, float]]:
         raise ConfigError(f"{where}: mission.items: expected a list")
     points = []
     for i, item in enumerate(items):
-        key = f"{where}: mission.items[{i}]"
-        if not isinstance(item, dict) or item.get("type") != "SimpleItem":
-            kind = item.get("complexItemType", item.get("type")) if isinstance(item, dict) else item
-            raise ConfigError(f"{key}: only SimpleItem waypoints are supported, got {kind!r} "
-                              "(convert surveys and corridors to waypoints in QGroundControl)")
-        params = item.get("params")
-        if not isinstance(params, list) or len(params) != 7:
-            raise ConfigError(f"{key}.params: expected 7 values")
-        if _is_path_point(item.get("command"), key):
-            lat, lon, alt = (_number(params[k], f"{key}.params[{k}]") for k in (4, 5, 6))
-            points.append(_amsl(item.get("frame"), lat, lon, alt, home_alt, key))
+        point = _plan_item(item, f"{where}: mission.items[{i}]", home_alt)
+        if point is not None:
+            points.append(point)
     return points
+
+
+def _plan_item(item: Any, key: str, home_alt: float) -> tuple[float, float, float] | None:
+    """The AMSL point of one SimpleItem of a .plan, or None for an item that is not on the path."""
+    if not isinstance(item, dict) or item.get("type") != "SimpleItem":
+        kind = item.get("complexItemType", item.get("type")) if isinstance(item, dict) else item
+        raise ConfigError(f"{key}: only SimpleItem waypoints are supported, got {kind!r} "
+                          "(convert surveys and corridors to waypoints in QGroundControl)")
+    params = item.get("params")
+    if not isinstance(params, list) or len(params) != 7:
+        raise ConfigError(f"{key}.params: expected 7 values")
+    if not _is_path_point(item.get("command"), key):
+        return None
+    lat, lon, alt = (_number(params[k], f"{key}.params[{k}]") for k in (4, 5, 6))
+    return _amsl(item.get("frame"), lat, lon, alt, home_alt, key)
 
 
 def _read_wpl(text: str, where: str) -> list[tuple[float, float, float]]:
