@@ -12,6 +12,7 @@ import argparse
 import importlib
 import importlib.util
 import sys
+from typing import NoReturn
 
 from rich.console import Console
 
@@ -30,7 +31,7 @@ OPTIONAL_COMMANDS = {
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, like our other user errors
+    def error(self, message: str) -> NoReturn:  # one line, exit 2, like our other user errors
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 

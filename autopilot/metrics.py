@@ -64,6 +64,8 @@ def offset_errors(leader: VehicleTrace, follower: VehicleTrace) -> np.ndarray:
     d = follower.pos[:, :2] - leader.pos[:, :2]
     forward = c * d[:, 0] + s * d[:, 1]
     right = -s * d[:, 0] + c * d[:, 1]
+    if follower.offset_m is None:
+        raise ValueError(f"{follower.name} has no formation offset")
     fwd_d, right_d, _ = follower.offset_m
     return np.hypot(forward - fwd_d, right - right_d)
 

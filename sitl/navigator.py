@@ -93,6 +93,9 @@ class Navigator:
         """The reference got to its target and the vehicle is within REACHED_TOLERANCE_M of it."""
         return self._ramp_done and math.dist(position, self._target) < REACHED_TOLERANCE_M
 
+    def _reference(self) -> Vector3:
+        return self._ref[0], self._ref[1], self._ref[2]
+
     def step(self, dt: float, position: Vector3, speeds: Speeds) -> Reference:
         """Advance the reference by ``dt`` for a vehicle at ``position``."""
         if self.phase is Phase.LAND:
@@ -100,9 +103,9 @@ class Navigator:
         if self.phase is Phase.TAKEOFF and self.reached(position):
             self.phase = Phase.HOLD
         elif self.phase is Phase.RTL_CLIMB and self.reached(position):
-            self._start(Phase.RTL_RETURN, tuple(self._ref), (self._home[0], self._home[1], self._target[2]))
+            self._start(Phase.RTL_RETURN, self._reference(), (self._home[0], self._home[1], self._target[2]))
         elif self.phase is Phase.RTL_RETURN and self.reached(position):
-            self._start(Phase.LAND, tuple(self._ref), (self._home[0], self._home[1], self._target[2]))
+            self._start(Phase.LAND, self._reference(), (self._home[0], self._home[1], self._target[2]))
             return self.step(dt, position, speeds)
         horizontal = speeds.cruise
         vertical = speeds.takeoff if self.phase is Phase.TAKEOFF else speeds.climb

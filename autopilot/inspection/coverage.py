@@ -39,6 +39,8 @@ class Camera:
         if self.footprint_m is not None:
             airborne = (h > 0.0).astype(float)
             return airborne * self.footprint_m[0], airborne * self.footprint_m[1]
+        if self.fov_rad is None:
+            raise ValueError("camera: neither a field of view nor a footprint")
         return 2.0 * h * math.tan(0.5 * self.fov_rad[0]), 2.0 * h * math.tan(0.5 * self.fov_rad[1])
 
 

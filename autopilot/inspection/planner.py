@@ -91,7 +91,8 @@ def _roles(vehicles: Sequence[VehicleRole], trenches: int) -> tuple[str, list[st
     if not leaders:
         raise ConfigError("vehicles: an inspection mission needs one quad without 'follow' (the leader)")
     leader = leaders[0].name
-    followers, rovers = [], []
+    followers: list[str] = []
+    rovers: list[str] = []
     for i, v in enumerate(vehicles):
         key = f"vehicles[{i}]"
         if v.type == "quad" and v.name != leader:
