@@ -33,7 +33,7 @@ from sitl.physics import paper_disturbance
 from sitl.server import Ports, SitlConfig, SitlServer, specs_from_mission
 
 from .clock import Clock
-from .params import decode_param, encode_param
+from .vehicle_params import decode_param, encode_param
 from .recorder import Disturbance
 from .runner import Companion, FlyOptions, Target
 from .targets import LOOPBACK, free_port_block

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from link import Heartbeat, Vehicle, hold_mode_for, land_mode_for, mavlink, offboard_mode_for
 
 from .errors import FlightError
-from .params import read_param
+from .vehicle_params import read_param
 
 GUID_OPTIONS_THRUST_AS_THRUST = 1 << 3
 

@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.companion.errors import FlightError
 from autopilot.companion.flight_modes import check_thrust_semantics, flight_modes
-from autopilot.companion.params import read_param
+from autopilot.companion.vehicle_params import read_param
 from link import Connection, Vehicle, do_set_mode_params, open_connection, wait_vehicle
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(30)]

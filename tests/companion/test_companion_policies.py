@@ -8,7 +8,7 @@ import pytest
 from companion_helpers import hover_mission, lockstep_flight, read_tlog, received, sent, with_duration
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.companion.runner import Companion, FlyOptions, Phase, Status
+from autopilot.companion.runner import Companion, FlightPhase, FlyOptions, Status
 from sitl.faults import Faults, LinkFaults
 from sitl.modes import Mode
 
@@ -27,11 +27,11 @@ async def test_arm_is_retransmitted_when_its_ack_is_dropped(tmp_path) -> None:
     async with lockstep_flight(hover_mission(), tmp_path, options) as (companion, sitl):
         leader = sitl.server.vehicle("leader")
         flight = asyncio.create_task(companion.fly())
-        await until(companion, lambda: companion.phase is Phase.STREAM, "streaming")
+        await until(companion, lambda: companion.phase is FlightPhase.STREAM, "streaming")
         sitl.server.set_faults(LinkFaults(downlink=Faults(loss=1.0)), vehicle="leader")  # its ACKs are lost
         await until(companion, lambda: leader.firmware.armed, "the leader to arm")
         sitl.server.set_faults(LinkFaults(), vehicle="leader")
-        await until(companion, lambda: companion.phase is Phase.APPROACH, "the approach")
+        await until(companion, lambda: companion.phase is FlightPhase.APPROACH, "the approach")
         assert leader.firmware.stats.retransmissions >= 1  # answered from the ACK cache, not armed twice
         flight.cancel()
         with pytest.raises(asyncio.CancelledError):

@@ -1,0 +1,50 @@
+"""What a flight produced: ``FlightResult`` (traces from mission t = 0, loop timing, link figures)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+from autopilot.metrics import VehicleTrace
+from autopilot.mission import Mission
+
+from .craft import Craft
+from .ticker import LoopTiming
+
+
+@dataclass
+class FlightResult:
+    mission: Mission
+    controller: str
+    gains: str
+    rate_hz: float
+    delay_compensation: bool
+    outcome: str  # "completed", or why the mission ended early
+    altitude_shift_m: float
+    traces: list[VehicleTrace]
+    timing: LoopTiming
+    mission_wall_s: float
+    link: dict[str, dict]
+
+    @property
+    def realtime_factor(self) -> float:
+        """Mission seconds flown per wall second (0 before the mission)."""
+        flown = float(self.traces[0].t[-1]) if self.traces else 0.0
+        return flown / self.mission_wall_s if self.mission_wall_s > 0 else 0.0
+
+
+def link_summary(crafts: Iterable[Craft]) -> dict[str, dict]:
+    """Per vehicle: its status, telemetry age and round trip (ms), loss ratio, link losses, messages."""
+    link = {}
+    for c in crafts:
+        v, stats = c.link, c.link.stats
+        delay = c.clock_offset.delay_s if c.clock_offset is not None else None
+        link[c.name] = {
+            "status": c.status.value,
+            "telemetry_age_ms": None if delay is None else delay * 1e3,
+            "round_trip_ms": None if v.round_trip_s is None else v.round_trip_s * 1e3,
+            "loss_ratio": stats.loss_ratio,
+            "link_losses": stats.link_losses,
+            "rx_messages": stats.rx_messages,
+        }
+    return link
