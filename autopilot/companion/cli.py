@@ -178,20 +178,14 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
         console.print(f"{mission.name}: {result.outcome} before the mission started: nothing to report")
         return
     duration = float(result.traces[0].t[-1])
-    metrics = controller_metrics(result.traces, tuple(t for t in mission.report.at_s if t <= duration),
-                                 mission.disturbance.onset_s, mission.report.settle_band_m, max(duration, 1e-9))
+    report_at = tuple(t for t in mission.report.at_s if t <= duration)
+    metrics = controller_metrics(result.traces, report_at, mission.disturbance.onset_s, mission.report.settle_band_m,
+                                 max(duration, 1e-9))
     metrics["realtime_factor"] = result.realtime_factor
     metrics["rate_hz"] = result.rate_hz
     results = {result.controller: metrics}
-    print_report(console, mission.name, results, tuple(t for t in mission.report.at_s if t <= duration))
-    table = Table(title="link")
-    for column in ("vehicle", "status", "telemetry age [ms]", "rtt [ms]", "loss", "messages"):
-        table.add_column(column, justify="left" if column in ("vehicle", "status") else "right")
-    for name, link in result.link.items():
-        table.add_row(name, link["status"], "—" if link["telemetry_age_ms"] is None else f"{link['telemetry_age_ms']:.1f}",
-                      "—" if link["round_trip_ms"] is None else f"{link['round_trip_ms']:.1f}",
-                      f"{link['loss_ratio']:.1%}", str(link["rx_messages"]))
-    console.print(table)
+    print_report(console, mission.name, results, report_at)
+    console.print(_link_table(result.link))
     timing = _timing_summary(result.timing)
     source = bundled.label if bundled is not None else "MAVLink vehicles"
     console.print(f"{mission.name}: {result.outcome}; {duration:.1f} s flown in {result.mission_wall_s:.1f} s "
@@ -199,13 +193,7 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
                   f"p99 {timing['step_p99_us']:.0f} us, lateness p99 {timing['lateness_p99_us']:.0f} us; "
                   f"references raised {result.altitude_shift_m:g} m; delay compensation "
                   f"{'on' if result.delay_compensation else 'off'}")
-    extra = {
-        "mode": "fly", "gains": result.gains, "rate_hz": result.rate_hz,
-        "delay_ms": bundled.latency_s * 1e3 if bundled is not None else None,
-        "delay_compensation": result.delay_compensation, "outcome": result.outcome, "vehicles": source,
-        "link_loss": bundled.loss if bundled is not None else None, "altitude_shift_m": result.altitude_shift_m,
-        "link": result.link, "loop": timing,
-    }
+    extra = _metrics_extra(result, bundled, source, timing)
     coverage = _coverage(mission, result)
     if coverage is not None:
         console.print(f"{coverage.fraction:.2%} of the panel area imaged, {len(coverage.gaps)} gaps")
@@ -213,12 +201,43 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
     write_metrics(out / "metrics.json", mission.name, results, extra)
     console.print(f"wrote {out / 'metrics.json'} and {len(list(out.glob('*.tlog')))} .tlog files")
     if plots:
-        files = write_plots(out, mission.name, {result.controller: result.traces}, mission.disturbance.onset_s)
-        if coverage is not None:
-            files.append(write_coverage_map(out / f"coverage_{result.controller}.png", mission.inspection_plan, coverage,
-                                            {tr.name: tr.pos[:, :2] for tr in result.traces if tr.kind == "quad"},
-                                            mission.name))
-        console.print(f"wrote {len(files)} plots to {out}/")
+        _write_plots(console, result, coverage, out)
+
+
+def _ms(value: float | None) -> str:
+    return "—" if value is None else f"{value:.1f}"
+
+
+def _link_table(links: dict[str, dict]) -> Table:
+    """One row per vehicle: status, telemetry age, round trip, loss, messages."""
+    table = Table(title="link")
+    for column in ("vehicle", "status", "telemetry age [ms]", "rtt [ms]", "loss", "messages"):
+        table.add_column(column, justify="left" if column in ("vehicle", "status") else "right")
+    for name, link in links.items():
+        table.add_row(name, link["status"], _ms(link["telemetry_age_ms"]), _ms(link["round_trip_ms"]),
+                      f"{link['loss_ratio']:.1%}", str(link["rx_messages"]))
+    return table
+
+
+def _metrics_extra(result: FlightResult, bundled: BundledSettings | None, source: str, timing: dict) -> dict:
+    """metrics.json's fly-mode keys beside the controller metrics."""
+    return {
+        "mode": "fly", "gains": result.gains, "rate_hz": result.rate_hz,
+        "delay_ms": bundled.latency_s * 1e3 if bundled is not None else None,
+        "delay_compensation": result.delay_compensation, "outcome": result.outcome, "vehicles": source,
+        "link_loss": bundled.loss if bundled is not None else None, "altitude_shift_m": result.altitude_shift_m,
+        "link": result.link, "loop": timing,
+    }
+
+
+def _write_plots(console: Console, result: FlightResult, coverage: CoverageReport | None, out: Path) -> None:
+    mission = result.mission
+    files = write_plots(out, mission.name, {result.controller: result.traces}, mission.disturbance.onset_s)
+    if coverage is not None:
+        files.append(write_coverage_map(out / f"coverage_{result.controller}.png", mission.inspection_plan, coverage,
+                                        {tr.name: tr.pos[:, :2] for tr in result.traces if tr.kind == "quad"},
+                                        mission.name))
+    console.print(f"wrote {len(files)} plots to {out}/")
 
 
 def _coverage(mission: Mission, result: FlightResult) -> CoverageReport | None:

@@ -18,7 +18,7 @@ from autopilot.errors import UserError
 from autopilot.mission import Mission
 from link import TlogRecorder, open_connection, parse_url
 
-from .runner import Target
+from .craft import Target
 
 LOOPBACK = "127.0.0.1"
 
@@ -48,28 +48,38 @@ def vehicle_endpoints(mission: Mission, connect: Sequence[str]) -> dict[str, End
     names = [v.name for v in mission.vehicles]
     endpoints = {v.name: parse_endpoint(v.url, f"{mission.source}: vehicles.{v.name}.url")
                  for v in mission.vehicles if v.url}
-    given: set[str] = set()
+    endpoints.update(_connect_endpoints(names, connect))
+    missing = [n for n in names if n not in endpoints]
+    if endpoints and missing:
+        raise UserError(f"--connect: no URL for {', '.join(missing)} (give every vehicle a URL, or none to fly "
+                        "the bundled SITL)")
+    _check_shared_urls(endpoints)
+    return endpoints
+
+
+def _connect_endpoints(names: Sequence[str], connect: Sequence[str]) -> dict[str, Endpoint]:
+    """The endpoints of the ``--connect NAME=URL`` flags (each name a mission vehicle, at most once)."""
+    endpoints: dict[str, Endpoint] = {}
     for spec in connect:
         name, sep, text = spec.partition("=")
         if not sep or not name or not text:
             raise UserError(f"--connect: expected NAME=URL, got {spec!r}")
         if name not in names:
             raise UserError(f"--connect: no vehicle named {name!r} in the mission (vehicles: {', '.join(names)})")
-        if name in given:
+        if name in endpoints:
             raise UserError(f"--connect: vehicle {name!r} is given twice")
-        given.add(name)
         endpoints[name] = parse_endpoint(text, f"--connect {name}")
-    missing = [n for n in names if n not in endpoints]
-    if endpoints and missing:
-        raise UserError(f"--connect: no URL for {', '.join(missing)} (give every vehicle a URL, or none to fly "
-                        "the bundled SITL)")
+    return endpoints
+
+
+def _check_shared_urls(endpoints: Mapping[str, Endpoint]) -> None:
+    """Vehicles sharing a URL must each name their system id."""
     by_url: dict[str, list[str]] = {}
     for name, endpoint in endpoints.items():
         by_url.setdefault(endpoint.url, []).append(name)
     for url, sharing in by_url.items():
         if len(sharing) > 1 and any(endpoints[n].system_id is None for n in sharing):
             raise UserError(f"--connect: {', '.join(sharing)} share {url}: add #SYSID to each to tell them apart")
-    return endpoints
 
 
 @contextlib.asynccontextmanager

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 
+import numpy as np
 import pytest
 import pytest_asyncio
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.companion.errors import FlightError
 from autopilot.companion.flight_modes import check_thrust_semantics, flight_modes
+from autopilot.companion.setpoint_paths import ArduCopterGuidedNoGpsAttitude, setpoint_path
 from autopilot.companion.vehicle_params import read_param
+from autopilot.control.loop import SP_N
 from link import Connection, Vehicle, do_set_mode_params, open_connection, wait_vehicle
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(30)]
@@ -63,3 +66,19 @@ async def test_the_offboard_phase_asks_an_ardupilot_copter_for_guided_nogps(copt
     assert modes.offboard == "GUIDED_NOGPS"
     base, custom, _ = do_set_mode_params(heartbeat.autopilot, heartbeat.vehicle_type, modes.offboard)
     assert (base, custom) == (mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 20.0)  # COPTER_MODE_GUIDED_NOGPS
+
+
+async def test_an_ardupilot_copter_flies_the_guided_nogps_attitude_path_once_thrust_is_thrust(copter_link) -> None:
+    vehicle, fake = copter_link
+    path = setpoint_path("c1", vehicle, is_quad=True)
+    assert isinstance(path, ArduCopterGuidedNoGpsAttitude)
+    assert (path.modes.offboard, path.modes.hold, path.modes.land) == ("GUIDED_NOGPS", "BRAKE", "LAND")
+    with pytest.raises(FlightError, match="c1: ArduPilot GUID_OPTIONS is 0"):
+        await path.prepare()
+    fake.guid_options = 8
+    await path.prepare()
+    path.open(50.0)
+    assert path.is_open
+    path.send(np.array([0.0] * SP_N))
+    path.close()
+    assert not path.is_open and path.stream is None

@@ -12,6 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.cli import main
 from autopilot.companion.clock_sync import ClockOffset
 from autopilot.companion.flight_modes import flight_modes
+from autopilot.companion.setpoint_paths import setpoint_path
 from autopilot.companion.measurement import MeasuredState
 from autopilot.control.rotation import euler_rates
 from autopilot.companion.paths import (
@@ -23,7 +24,7 @@ from autopilot.control.loop import M_N, M_POS, M_RATE, M_SPEED, M_VEL
 from autopilot.errors import UserError
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import load_mission, parse_mission
-from link import Attitude, Heartbeat, PositionNed, do_set_mode_params
+from link import Attitude, Heartbeat, PositionNed, UnsupportedVehicle, do_set_mode_params
 from autopilot.control.rotation import body_rates
 
 
@@ -215,3 +216,26 @@ def test_bundled_only_options_are_refused_with_urls(tmp_path, capsys) -> None:
     urls = [f"--connect={n}=udpin://127.0.0.1:{14540 + i}" for i, n in enumerate(("leader", "f1", "f2", "ugv"))]
     assert main(["fly", str(PAPER), "--out", str(tmp_path), "--link-latency-ms", "20", *urls]) == 2
     assert "--link-latency-ms: only for the bundled SITL" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("autopilot", "vehicle_type", "is_quad", "path"), [
+    (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_QUADROTOR, True, "Px4QuadAttitude"),
+    (mavlink.MAV_AUTOPILOT_PX4, mavlink.MAV_TYPE_GROUND_ROVER, False, "Px4RoverVelocity"),
+    (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_QUADROTOR, True, "ArduCopterGuidedNoGpsAttitude"),
+    (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, mavlink.MAV_TYPE_GROUND_ROVER, False, "ArduRoverVelocity"),
+])
+def test_each_autopilot_and_vehicle_kind_has_its_setpoint_path(autopilot, vehicle_type, is_quad, path) -> None:
+    class Connected:
+        heartbeat = _heartbeat(autopilot, vehicle_type)
+
+    chosen = setpoint_path("v1", Connected(), is_quad)  # type: ignore[arg-type]  # only the HEARTBEAT is read
+    assert type(chosen).__name__ == path and chosen.modes == flight_modes(Connected.heartbeat, is_quad)
+    assert not chosen.is_open
+
+
+def test_other_autopilots_have_no_setpoint_path() -> None:
+    class Connected:
+        heartbeat = _heartbeat(mavlink.MAV_AUTOPILOT_GENERIC, mavlink.MAV_TYPE_QUADROTOR)
+
+    with pytest.raises(UnsupportedVehicle):
+        setpoint_path("v1", Connected(), True)  # type: ignore[arg-type]
