@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import copy
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -36,6 +37,9 @@ class ControlTick:
     _predicted: np.ndarray
     _segment: Segment | None
     _course_done: asyncio.Event
+
+    if TYPE_CHECKING:  # policies.py
+        def _lose(self, craft: Craft) -> None: ...
 
     def _warm_up(self) -> None:
         """Compile (or load from the cache) the jitted loop before the first deadline."""

@@ -15,12 +15,13 @@ import asyncio
 import contextlib
 import time
 from collections.abc import Awaitable, Callable, Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission, start_positions
-from link import LandedState, LinkError, UnsupportedVehicle, mavlink, wait_vehicle
+from link import CommandPolicy, LandedState, LinkError, UnsupportedVehicle, mavlink, wait_vehicle
 
 from .clock import Clock
 from .clock_sync import ClockOffset
@@ -59,6 +60,11 @@ class FlightScript:
     _segment: Segment | None
     _course_done: asyncio.Event
     _mission_wall: list[float]
+
+    if TYPE_CHECKING:  # policies.py
+        async def _release(self, craft: Craft, mode: str | None, status: Status,
+                           policy: CommandPolicy | None = None) -> None: ...
+        def _spawn(self, coroutine: Awaitable[None]) -> None: ...
 
     async def _script(self) -> None:
         await self._each(self._connect)
@@ -164,10 +170,10 @@ class FlightScript:
         position = anchor.link.position_ned
         assert position is not None
         start = np.asarray(start_positions(self.mission)[anchor.name][0])
-        homes = {c.name: c.link.home for c in self.crafts}
+        homes = {c.name: home for c in self.crafts if (home := c.link.home) is not None}  # all: healthy
         origins = align_origins(homes, anchor.name, start - np.asarray(position.position))
         for craft in self.crafts:
-            craft.state.origin = origins[craft.name]
+            craft.state.origin = tuple(origins[craft.name])
 
     # --- stream, arm, engage -------------------------------------------------------------------
 
