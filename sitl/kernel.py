@@ -3,7 +3,7 @@
 One JIT-compiled loop advances every vehicle of a scenario by a chunk of physics steps.  Per
 physics step: the quadrotors' onboard attitude SMC runs on their true state with the (delayed)
 attitude/thrust setpoint, the mixer saturates, RK4 integrates; rovers integrate (70)-(71) with
-their (delayed) reference inputs.  Every ``ctrl_every`` steps the companion's loops run on the
+their (delayed) reference inputs (``sitl.plant``, the step the SITL's vehicle model runs too).  Every ``ctrl_every`` steps the companion's loops run on the
 (delayed) measured state (``autopilot.control.loop.companion_step``, the same code the MAVLink
 companion runs).  Setpoints are held (zero-order hold) and
 delivered ``delay_steps`` later; measurements are ``delay_steps`` old.  Vehicles are ordered so a
@@ -17,20 +17,16 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.control._jit import jit
-from autopilot.control.attitude import attitude_smc
 from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
 from autopilot.control.loop import (
     KIND_QUAD, M_EUL, M_N, M_POS, M_RATE, M_SPEED, M_VEL, MET_N, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED,
     SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step, predict_measurements,
 )
-from autopilot.control.params import QUAD_ROTOR_MAX
 from autopilot.control.smc import STATE_D_HAT, STATE_V
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
-from .physics import (
-    ACT_N, ACT_OMEGA_R, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix,
-    quad_step, rover_step,
-)
+from .physics import ACT_N, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
+from .plant import quad_onboard_step, rover_onboard_step
 
 # Log vector.
 L_POS = 0
@@ -43,6 +39,9 @@ L_D_HAT = L_SP + SP_N  # x, y
 L_DIST = L_D_HAT + 2  # x, y
 L_ST_V = L_DIST + 2  # x, y: the super-twisting integral v (with D_hat, the total compensation)
 L_N = L_ST_V + 2
+
+# Attitude SMC integrators of a quad resting on the ground (sitl.plant): frozen, as on the SITL.
+FREEZE_ON_GROUND = True
 
 
 @jit
@@ -77,6 +76,38 @@ def _measure(kind, kidx, quad_x, rover_x, rover_params, out):
 
 
 @jit
+def advance_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal, quad_dist, quad_ground, att_gains,
+                     att_state, rover_x, rover_plant, rover_dist, act, work, scratch):
+    """Step 4 of ``run_chunk``: every vehicle's onboard loops and physics at physics step ``step``.
+
+    ``sp`` (n_vehicles, SP_N): the setpoints arriving now.  Quads run ``sitl.plant.quad_onboard_step``
+    on their attitude/thrust setpoint (no rate feed-forward), rovers ``rover_onboard_step``.
+    """
+    sp_rate = scratch[1, 0:3]
+    sp_eul = scratch[2, 0:3]
+    moment = scratch[3, 0:3]
+    dist_r = scratch[4, 0:3]
+    sp_acc = scratch[0, 0:3]
+    for i in range(3):
+        sp_rate[i] = 0.0
+    for v in range(kind.shape[0]):
+        if kind[v] == KIND_QUAD:
+            q = kidx[v]
+            sp_eul[0] = sp[v, SP_ROLL]
+            sp_eul[1] = sp[v, SP_PITCH]
+            sp_eul[2] = sp[v, SP_YAW]
+            quad_onboard_step(quad_x[q], act[q], quad_plant[q], quad_nominal[q], quad_dist[q, step], quad_ground[q],
+                              sp_eul, sp_rate, sp[v, SP_THRUST], True, att_gains[q], att_state[q], dt,
+                              FREEZE_ON_GROUND, sp_acc, moment, work)
+        else:
+            r = kidx[v]
+            for i in range(3):
+                dist_r[i] = rover_dist[r, step, i]
+            rover_onboard_step(rover_x[r], sp[v, SP_ROVER_SPEED], sp[v, SP_ROVER_YAW_RATE], rover_plant[r], dist_r,
+                               dt, work)
+
+
+@jit
 def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_horizon,
               kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
               quad_x, quad_plant, quad_nominal, quad_dist, quad_ground, att_gains, att_state,
@@ -87,14 +118,6 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_ho
     """Advance the scenario from physics step ``step0`` by ``n_steps`` (see module docstring)."""
     n_v = kind.shape[0]
     hist_len = meas_hist.shape[1]
-    zero3 = scratch[0, 0:3]
-    sp_rate = scratch[1, 0:3]
-    sp_eul = scratch[2, 0:3]
-    moment = scratch[3, 0:3]
-    dist_r = scratch[4, 0:3]
-    for i in range(3):
-        zero3[i] = 0.0
-        sp_rate[i] = 0.0
     for step in range(step0, step0 + n_steps):
         slot = step % hist_len
         # 1. measurements enter the link
@@ -118,24 +141,8 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_ho
                 sp_hist[v, slot, i] = sp_now[v, i]
         arrive = (step - delay_steps) % hist_len if step >= delay_steps else 0
         # 4. vehicles: onboard loops and physics
-        for v in range(n_v):
-            sp = sp_hist[v, arrive]
-            if kind[v] == KIND_QUAD:
-                q = kidx[v]
-                x = quad_x[q]
-                sp_eul[0] = sp[SP_ROLL]
-                sp_eul[1] = sp[SP_PITCH]
-                sp_eul[2] = sp[SP_YAW]
-                attitude_smc(x[Q_EUL:Q_EUL + 3], x[Q_RATE:Q_RATE + 3], act[q, ACT_OMEGA_R], sp_eul, sp_rate, zero3,
-                             att_state[q], att_gains[q], quad_nominal[q], dt, True, moment)
-                u1 = sp[SP_THRUST] * 4.0 * quad_plant[q, QUAD_ROTOR_MAX]
-                mix(u1, moment, quad_plant[q], act[q])
-                quad_step(x, act[q], quad_plant[q], quad_dist[q, step], quad_ground[q], dt, work)
-            else:
-                r = kidx[v]
-                for i in range(3):
-                    dist_r[i] = rover_dist[r, step, i]
-                rover_step(rover_x[r], sp[SP_ROVER_SPEED], sp[SP_ROVER_YAW_RATE], rover_plant[r], dist_r, dt, work)
+        advance_vehicles(step, dt, kind, kidx, sp_hist[:, arrive], quad_x, quad_plant, quad_nominal, quad_dist,
+                         quad_ground, att_gains, att_state, rover_x, rover_plant, rover_dist, act, work, scratch)
         # 5. log after the step (time (step + 1) * dt)
         if (step + 1) % log_every == 0:
             row = (step + 1) // log_every

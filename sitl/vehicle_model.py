@@ -1,8 +1,9 @@
 """What each emulated vehicle flies: plant + onboard loops at 1 kHz, one vehicle per call.
 
 Quadrotor: an onboard control mode (``CTRL_*``) turns the setpoint vector (``SPQ_*``) into
-attitude/thrust setpoints, the attitude SMC (``attitude_smc``, gains ``GAIN_SETS['paper']`` by
-default) into moments, the '+' mixer saturates them and RK4 integrates (1)-(6) with ground contact.
+attitude/thrust setpoints; ``sitl.plant.quad_onboard_step`` (the attitude SMC, gains
+``GAIN_SETS['paper']`` by default, the '+' mixer and RK4 of (1)-(6) with ground contact, the same
+step the in-process kernel runs) does the rest.
 
 - ``CTRL_MOTORS_OFF``: disarmed, no thrust.  ``CTRL_IDLE``: armed on the ground, idle thrust.
 - ``CTRL_ATTITUDE``: roll/pitch/yaw setpoint + normalised thrust (U1 = thrust * 4 * rotor max,
@@ -28,7 +29,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control._jit import jit
-from autopilot.control.attitude import attitude_smc
 from autopilot.control.params import (
     QUAD_GRAVITY, QUAD_MASS, QUAD_ROTOR_MAX, GainSet, QuadParams, ThrustLimits, UgvParams,
 )
@@ -38,10 +38,8 @@ from autopilot.control.rotation import Vector3, body_rates
 from autopilot.control.smc import STATE_N, wrap_angle
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
-from .physics import (
-    ACT_N, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, mix,
-    quad_step, rover_step,
-)
+from .physics import ACT_N, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
+from .plant import quad_onboard_step, resting, rover_onboard_step
 
 PHYSICS_HZ = 1000
 PHYSICS_DT = 1.0 / PHYSICS_HZ
@@ -131,30 +129,28 @@ def _position_loop(x, sp, pid_state, pid_gains, nominal, limits, dt, adapt, scra
 
 
 @jit
-def advance_quad(step0, n_steps, dt, control, grounded, x, act, plant, nominal, dist, ground_down, sp,
+def advance_quad(step0, n_steps, dt, control, x, act, plant, nominal, dist, ground_down, sp,
                  att_gains, att_state, pid_gains, pid_state, limits, work, scratch):
     """Advance one quadrotor from physics step ``step0`` by ``n_steps``; returns ground contact.
 
-    ``grounded`` is the contact of the previous step: the integrators of the loops freeze while the
-    vehicle rests on the ground.  ``scratch`` is (9, 3).
+    The onboard control mode turns ``sp`` into an attitude/thrust setpoint, ``quad_onboard_step``
+    (``sitl.plant``, shared with the in-process kernel) does the rest.  The loops' integrators
+    freeze while the vehicle rests on the ground.  ``scratch`` is (9, 3).
     """
-    zero3 = scratch[5]
+    acc_ff = scratch[5]
     ff = scratch[6]
     moment = scratch[7]
-    for i in range(3):
-        zero3[i] = 0.0
+    grounded = resting(x, ground_down)
     for step in range(step0, step0 + n_steps):
-        adapt = not grounded
-        if control == CTRL_MOTORS_OFF or control == CTRL_IDLE:
-            for i in range(3):
-                moment[i] = 0.0
+        attitude_on = control != CTRL_MOTORS_OFF and control != CTRL_IDLE
+        eul = sp[SPQ_EULER:SPQ_EULER + 3]
+        if not attitude_on:
             thrust = 0.0 if control == CTRL_MOTORS_OFF else IDLE_THRUST
         else:
-            eul = sp[SPQ_EULER:SPQ_EULER + 3]
             if control == CTRL_POSITION:
                 if step % POSITION_LOOP_EVERY == 0:
-                    _position_loop(x, sp, pid_state, pid_gains, nominal, limits, POSITION_LOOP_EVERY * dt, adapt,
-                                   scratch)
+                    _position_loop(x, sp, pid_state, pid_gains, nominal, limits, POSITION_LOOP_EVERY * dt,
+                                   not resting(x, ground_down), scratch)
                 eul[2] = wrap_angle(eul[2] + sp[SPQ_YAW_RATE] * dt)
                 ff[0] = 0.0
                 ff[1] = 0.0
@@ -163,11 +159,9 @@ def advance_quad(step0, n_steps, dt, control, grounded, x, act, plant, nominal, 
                 _euler_rates(x[Q_EUL:Q_EUL + 3], sp[SPQ_RATE], sp[SPQ_RATE + 1], sp[SPQ_RATE + 2], ff)
                 if control == CTRL_BODY_RATE:
                     eul = x[Q_EUL:Q_EUL + 3]
-            attitude_smc(x[Q_EUL:Q_EUL + 3], x[Q_RATE:Q_RATE + 3], act[ACT_OMEGA_R], eul, ff, zero3, att_state,
-                         att_gains, nominal, dt, adapt, moment)
             thrust = sp[SPQ_THRUST]
-        mix(thrust * 4.0 * plant[QUAD_ROTOR_MAX], moment, plant, act)
-        grounded = quad_step(x, act, plant, dist, ground_down, dt, work)
+        grounded = quad_onboard_step(x, act, plant, nominal, dist, ground_down, eul, ff, thrust, attitude_on,
+                                     att_gains, att_state, dt, True, acc_ff, moment, work)
     return grounded
 
 
@@ -175,7 +169,7 @@ def advance_quad(step0, n_steps, dt, control, grounded, x, act, plant, nominal, 
 def advance_rover(n_steps, dt, x, u_r, w_r, params, dist, work):
     """Advance one rover by ``n_steps`` with its reference inputs held."""
     for _ in range(n_steps):
-        rover_step(x, u_r, w_r, params, dist, dt, work)
+        rover_onboard_step(x, u_r, w_r, params, dist, dt, work)
 
 
 @dataclass(frozen=True)
@@ -275,7 +269,7 @@ class QuadModel:
 
     def advance(self, n_steps: int) -> None:
         self.grounded = bool(advance_quad(
-            self.steps, n_steps, PHYSICS_DT, self.control, self.grounded, self.x, self.act, self.plant, self.nominal,
+            self.steps, n_steps, PHYSICS_DT, self.control, self.x, self.act, self.plant, self.nominal,
             self.dist, self.ground_down, self.sp, self.att_gains, self.att_state, self.pid_gains, self.pid_state,
             self.limits, self._work, self._scratch,
         ))
