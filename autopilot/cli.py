@@ -20,7 +20,7 @@ from .errors import UserError
 # subcommand -> (module, help)
 COMMANDS = {
     "simulate": ("autopilot.simulate", "fly a mission in-process (plant + controllers, no MAVLink)"),
-    "sitl": ("sitl.cli", "serve a mission's vehicles (or ad-hoc ones) as MAVLink autopilots"),
+    "sitl": ("autopilot.sitl_cli", "serve a mission's vehicles (or ad-hoc ones) as MAVLink autopilots"),
     "bench": ("autopilot.bench", "benchmarks: simulate, sitl, loop"),
 }
 OPTIONAL_COMMANDS = {

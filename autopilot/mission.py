@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from sitl.config import DisturbanceConfig, GustConfig, PlantConfig  # noqa: F401 (GustConfig: [disturbance.gust])
+
 from .config import ConfigError, load_dataclass
 from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
 from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
@@ -38,36 +40,6 @@ class ControllerConfig:
     kind: ControllerKind = "ansts"
     gains: GainSetName = "paper"
     rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
-
-
-@dataclass(frozen=True)
-class PlantConfig:
-    parametric_uncertainty: bool = True  # the paper's a1..a5 x a_scale, b1..b3 x b_scale (plant only);
-    # the rover's inertial terms theta1, theta2 are divided by b_scale likewise
-    a_scale: float = field(default=2.5, metadata={"gt": 0.0})
-    b_scale: float = field(default=1.75, metadata={"gt": 0.0})
-    ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
-    ground_down_m: float = 0.0  # NED down of the ground
-
-
-@dataclass(frozen=True)
-class GustConfig:
-    sigma_mps: float = field(default=1.0, metadata={"ge": 0.0})
-    length_scale_m: float = field(default=50.0, metadata={"gt": 0.0})
-    airspeed_mps: float = field(default=5.0, metadata={"gt": 0.0})
-    drag_per_s: float = field(default=0.3, metadata={"ge": 0.0})
-
-
-@dataclass(frozen=True)
-class DisturbanceConfig:
-    paper: bool = True  # the deterministic acceleration disturbance on north and east
-    onset_s: float = field(default=40.0, metadata={"ge": 0.0})
-    ramp_s: float = field(default=1.0, metadata={"gt": 0.0})
-    step_mps2: float = 2.0
-    sine_amplitude_mps2: float = 0.5
-    sine_rate_radps: float = 0.5
-    ugv_slip_mps: float = field(default=0.1, metadata={"ge": 0.0})  # rover wheel slip (70) at the disturbance's peak
-    gust: GustConfig | None = None
 
 
 @dataclass(frozen=True)

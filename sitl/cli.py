@@ -2,7 +2,8 @@
 
 ``add_arguments`` fills the subcommand's parser, ``run`` serves until SIGINT/SIGTERM and returns
 the exit status: 0 after a clean shutdown, 2 for a user error (one line on stderr naming the
-argument), 1 when a port cannot be bound.
+argument), 1 when a port cannot be bound.  The SITL does not read mission files: the MISSION form
+needs a ``resolve_mission`` (``autopilot.sitl_cli``, the ``formation sitl`` command, passes one).
 """
 
 from __future__ import annotations
@@ -11,18 +12,21 @@ import argparse
 import asyncio
 import signal
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 
 from rich.console import Console
 from rich.table import Table
 
-from autopilot.mission import MissionError, load_mission
-
 from .clock import ClockMode, NetworkLockstep, RealTime
 from .faults import Faults, LinkFaults
-from .server import Ports, SitlConfig, SitlServer, VehicleSpec, parse_vehicle_spec, specs_from_mission
+from .config import VehicleSpec, parse_vehicle_spec
+from .server import Ports, SitlConfig, SitlServer
 
 PROG = "formation sitl"
+
+# A mission file's path -> its vehicles and configuration; raises UsageError for a bad file.
+MissionResolver = Callable[[str], tuple[list[VehicleSpec], SitlConfig]]
 
 
 class UsageError(ValueError):
@@ -81,17 +85,17 @@ def _clock(args: argparse.Namespace) -> ClockMode:
     return RealTime(args.speedup)
 
 
-def build_server(args: argparse.Namespace) -> SitlServer:
-    """The server the arguments describe; ``UsageError`` or ``MissionError`` for bad arguments."""
+def build_server(args: argparse.Namespace, resolve_mission: MissionResolver | None = None) -> SitlServer:
+    """The server the arguments describe; ``UsageError`` for bad arguments."""
     if args.mission and args.vehicle:
         raise UsageError("--vehicle: give a mission or --vehicle options, not both")
     if not args.mission and not args.vehicle:
         raise UsageError("mission: give a mission file or at least one --vehicle quad:NAME / rover:NAME")
     specs: list[VehicleSpec]
     if args.mission:
-        mission = load_mission(args.mission)
-        specs = specs_from_mission(mission)
-        config = SitlConfig.from_mission(mission)
+        if resolve_mission is None:
+            raise UsageError("mission: mission files are read by the formation command (formation sitl MISSION)")
+        specs, config = resolve_mission(args.mission)
     else:
         try:
             specs = [parse_vehicle_spec(text) for text in args.vehicle]
@@ -147,10 +151,10 @@ async def serve(server: SitlServer, console: Console) -> None:
             loop.remove_signal_handler(sig)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace, resolve_mission: MissionResolver | None = None) -> int:
     try:
-        server = build_server(args)
-    except (UsageError, MissionError) as exc:
+        server = build_server(args, resolve_mission)
+    except UsageError as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return 2
     try:

@@ -21,10 +21,10 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.rotation import Vector3
-from autopilot.mission import DisturbanceConfig
 
 from .battery import Battery
 from .clock import SimClock
+from .config import DisturbanceConfig
 from .endpoint import Datagram, UdpEndpoint
 from .modes import UNAVAILABLE_MODES, Mode
 from .navigator import Navigator, Phase, Speeds

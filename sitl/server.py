@@ -2,7 +2,7 @@
 
 ``SitlServer`` is used from asyncio::
 
-    async with SitlServer.from_mission(load_mission("missions/paper-spiral.toml")) as server:
+    async with sitl_server(load_mission("missions/paper-spiral.toml")) as server:  # autopilot.sitl_specs
         ...                                   # real time: vehicles answer on 14580 + i
 
     config = SitlConfig(clock=Lockstep(), ports=Ports(local_base=0))
@@ -23,17 +23,15 @@ import logging
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
-from typing import Literal
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimits, UgvParams
-from autopilot.control.rotation import Vector3
-from autopilot.mission import DisturbanceConfig, Mission, PlantConfig, start_positions
 
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
+from .config import DisturbanceConfig, PlantConfig, VehicleSpec, parse_vehicle_spec  # noqa: F401 (re-exported)
 from .endpoint import Address, Datagram, UdpEndpoint
 from .faults import LinkFaults
 from .firmware import Firmware, Identity
@@ -44,32 +42,7 @@ from .vehicle_model import PHYSICS_HZ, QuadModel, RoverModel
 
 log = logging.getLogger(__name__)
 
-VehicleKind = Literal["quad", "rover"]
 MAX_CATCH_UP_S = 0.1  # real time: a backlog longer than this is dropped (the simulation slows down instead)
-
-
-@dataclass(frozen=True)
-class VehicleSpec:
-    name: str
-    kind: VehicleKind
-    start_ned_m: Vector3 = (0.0, 0.0, 0.0)  # world NED; the down coordinate is put on the ground
-    start_yaw_rad: float = 0.0
-
-
-def parse_vehicle_spec(text: str) -> VehicleSpec:
-    """``quad:NAME`` or ``rover:NAME``; ``ValueError`` with a one-line message otherwise."""
-    kind, sep, name = text.partition(":")
-    if not sep or kind not in ("quad", "rover"):
-        raise ValueError(f"expected quad:NAME or rover:NAME, got {text!r}")
-    if not name or not name.replace("_", "").replace("-", "").isalnum():
-        raise ValueError(f"vehicle name must be letters, digits, '-' or '_', got {name!r}")
-    return VehicleSpec(name, "quad" if kind == "quad" else "rover")
-
-
-def specs_from_mission(mission: Mission) -> list[VehicleSpec]:
-    """The mission's vehicles in leader-first order, at their start positions."""
-    starts = start_positions(mission)
-    return [VehicleSpec(v.name, v.type, starts[v.name][0], starts[v.name][1]) for v in mission.ordered_vehicles()]
 
 
 @dataclass(frozen=True)
@@ -100,13 +73,6 @@ class SitlConfig:
     gains: GainSet = GAIN_SETS["paper"]
     plant: PlantConfig = PlantConfig(parametric_uncertainty=False)  # uncertainty scales, ground
     disturbance: DisturbanceConfig = DisturbanceConfig(paper=False)
-
-    @classmethod
-    def from_mission(cls, mission: Mission, **overrides: object) -> SitlConfig:
-        """Airframe, rover, limits, gains, plant, disturbance and seed of ``mission``, then ``overrides``."""
-        base = cls(seed=mission.seed, airframe=mission.airframe, ugv=mission.ugv, limits=mission.limits,
-                   gains=mission.gain_set(), plant=mission.plant, disturbance=mission.disturbance)
-        return replace(base, **overrides)
 
 
 @dataclass
@@ -171,25 +137,21 @@ class SitlServer:
         self._readers: list[int] = []
         self._advancing = False
 
-    @classmethod
-    def from_mission(cls, mission: Mission, config: SitlConfig | None = None,
-                     wall: WallClock | None = None) -> SitlServer:
-        """The mission's vehicles; ``config`` defaults to ``SitlConfig.from_mission(mission)``."""
-        return cls(specs_from_mission(mission), config or SitlConfig.from_mission(mission), wall)
-
     def _build(self, index: int, spec: VehicleSpec) -> SimVehicle:
         cfg = self.config
         identity = Identity(index, spec.name, index + 1)
         ground = cfg.plant.ground_down_m
         model: QuadModel | RoverModel
         if spec.kind == "quad":
-            model = QuadModel(cfg.airframe, cfg.gains, cfg.limits, spec.start_ned_m, spec.start_yaw_rad, ground,
+            airframe = spec.airframe or cfg.airframe
+            limits = spec.limits or cfg.limits
+            model = QuadModel(airframe, spec.gains or cfg.gains, limits, spec.start_ned_m, spec.start_yaw_rad, ground,
                               cfg.plant.a_scale, cfg.plant.b_scale)
             params = ParamTable(QUAD_PARAMS, {
-                "MAV_SYS_ID": identity.sysid, "SIM_MASS": cfg.airframe.mass,
+                "MAV_SYS_ID": identity.sysid, "SIM_MASS": airframe.mass,
                 "SIM_UNCERT_ON": int(cfg.plant.parametric_uncertainty), "SIM_DIST_ON": int(cfg.disturbance.paper),
-                "MPC_THR_HOVER": cfg.airframe.hover_thrust_normalized,
-                "MPC_TILTMAX_AIR": math.degrees(cfg.limits.tilt_max),
+                "MPC_THR_HOVER": airframe.hover_thrust_normalized,
+                "MPC_TILTMAX_AIR": math.degrees(limits.tilt_max),
             })
             battery = Battery(QUAD_BATTERY)
         else:

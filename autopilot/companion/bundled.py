@@ -26,11 +26,12 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.mission import Mission
+from autopilot.sitl_specs import sitl_config, vehicle_specs
 from link import CommandPolicy, Connection, MAVLinkMessage, TlogRecorder, Vehicle, mavlink, open_connection
 from sitl.clock import LOCKSTEP_UNIX_EPOCH_US, Lockstep, RealTime
 from sitl.faults import Faults, LinkFaults
 from sitl.physics import paper_disturbance
-from sitl.server import Ports, SitlConfig, SitlServer, specs_from_mission
+from sitl.server import Ports, SitlServer
 
 from .clock import Clock
 from .params import decode_param, encode_param
@@ -150,12 +151,12 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
                            lockstep: bool = False, speedup: float = 1.0, latency_s: float = 0.0,
                            loss: float = 0.0) -> AsyncIterator[BundledVehicles]:
     """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``)."""
-    specs = specs_from_mission(mission)
+    specs = vehicle_specs(mission)
     faults = LinkFaults.both(Faults(loss=loss, latency_s=latency_s))
     disturbance = dataclasses.replace(mission.disturbance, paper=False)  # switched on at mission t = 0
     for attempt in range(PORT_ATTEMPTS):
         base = free_port_block(len(specs))
-        config = SitlConfig.from_mission(
+        config = sitl_config(
             mission, clock=Lockstep() if lockstep else RealTime(speedup), faults=faults, disturbance=disturbance,
             gains=mission.gain_set(gains or mission.fly.gains), tick_s=sitl_tick_s(rate_hz),
             ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK))

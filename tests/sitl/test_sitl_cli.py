@@ -12,7 +12,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import LOOPBACK, free_port_block
 
-from sitl import bench, cli
+from autopilot import sitl_cli as cli
+from sitl import bench
+from sitl import cli as sitl_only_cli
 
 MAIN = "import argparse, sys; from sitl import cli; p = argparse.ArgumentParser(); cli.add_arguments(p); " \
        "sys.exit(cli.run(p.parse_args(sys.argv[1:])))"
@@ -40,6 +42,14 @@ def test_user_errors_exit_2_with_one_line_naming_the_argument(argv, named, capsy
     assert cli.run(parse(*argv)) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("formation sitl: ") and named in err
+
+
+def test_the_sitl_alone_does_not_read_missions(capsys) -> None:
+    parser = argparse.ArgumentParser()
+    sitl_only_cli.add_arguments(parser)
+    assert sitl_only_cli.run(parser.parse_args(["missions/paper-spiral.toml"])) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("formation sitl: mission: ")
 
 
 def test_bad_mission_file_is_a_user_error(tmp_path, capsys) -> None:

@@ -11,10 +11,11 @@ from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import LOOPBACK, Client, HarnessFactory, free_port_block, px4_mode_params
 
 from autopilot.mission import load_mission
+from autopilot.sitl_specs import sitl_config, vehicle_specs
 from sitl.clock import NetworkLockstep, RealTime
 from sitl.faults import Faults, LinkFaults
 from autopilot.control.rotation import euler_to_quaternion
-from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec, specs_from_mission
+from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
 
@@ -27,7 +28,7 @@ async def scripted_flight(make: HarnessFactory) -> list[list[bytes]]:
     """Arm everything, take off, fly attitude setpoints under link faults; every datagram received."""
     mission = load_mission(MISSION)
     faults = LinkFaults.both(Faults(loss=0.1, duplicate=0.05, latency_s=0.004, jitter_s=0.004, reorder=0.05))
-    h = await make(specs_from_mission(mission), base=SitlConfig.from_mission(mission), faults=faults, seed=11)
+    h = await make(vehicle_specs(mission), base=sitl_config(mission), faults=faults, seed=11)
     for k, client in enumerate(h.clients):
         client.command_long(ARM, 1, target=k + 1)
         client.command_long(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, math.nan, math.nan, math.nan, target=k + 1)

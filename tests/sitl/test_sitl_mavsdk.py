@@ -16,9 +16,10 @@ import pytest
 from sitl_harness import LOOPBACK, free_port_block, wait_until
 
 from autopilot.mission import load_mission
+from autopilot.sitl_specs import sitl_config, vehicle_specs
 from sitl.clock import RealTime
 from sitl.modes import Mode
-from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec, specs_from_mission
+from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec
 
 mavsdk = pytest.importorskip("mavsdk.asyncio")
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk  # noqa: E402
@@ -130,7 +131,7 @@ async def test_mavsdk_discovers_reads_arms_takes_off_flies_offboard_and_the_vehi
 
 async def test_mavsdk_flies_four_vehicles_on_four_ports_and_drives_the_rover() -> None:
     mission = load_mission("missions/paper-spiral.toml")
-    async with real_time_server(specs_from_mission(mission), SitlConfig.from_mission(mission)) as server:
+    async with real_time_server(vehicle_specs(mission), sitl_config(mission)) as server:
         quads = [v for v in server.vehicles if v.spec.kind == "quad"]
         (rover,) = [v for v in server.vehicles if v.spec.kind == "rover"]
         async with gcs([v.remote[1] for v in server.vehicles]) as sdk:

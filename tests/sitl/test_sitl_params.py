@@ -8,7 +8,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import Harness, HarnessFactory
 
-from autopilot.mission import DisturbanceConfig
+from sitl.config import DisturbanceConfig
 from sitl.parameters import QUAD_PARAMS, ROVER_PARAMS
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]

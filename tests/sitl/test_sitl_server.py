@@ -9,6 +9,7 @@ import pytest
 from sitl_harness import LOOPBACK, Client, free_port_block
 
 from autopilot.mission import load_mission
+from autopilot.sitl_specs import sitl_config, sitl_server
 from sitl.clock import Lockstep
 from sitl.server import Ports, SitlConfig, SitlServer, VehicleSpec, parse_vehicle_spec
 
@@ -32,7 +33,7 @@ def test_px4_multi_vehicle_port_convention() -> None:
 
 def test_server_from_a_mission_has_its_vehicles_in_leader_first_order_on_the_ground() -> None:
     mission = load_mission("missions/paper-spiral.toml")
-    server = SitlServer.from_mission(mission)
+    server = sitl_server(mission)
     assert [(v.name, v.spec.kind, v.sysid) for v in server.vehicles] == [
         ("leader", "quad", 1), ("f1", "quad", 2), ("f2", "quad", 3), ("ugv", "rover", 4)]
     assert server.vehicle("f1").model.position_ned == (-2.0, -2.0, 0.0)  # behind-left of the leader
@@ -99,6 +100,6 @@ async def test_a_port_in_use_fails_start_without_leaking_the_others() -> None:
 
 
 def test_config_from_mission_carries_its_plant_disturbance_and_seed() -> None:
-    config = SitlConfig.from_mission(load_mission("missions/paper-spiral.toml"), seed=5)
+    config = sitl_config(load_mission("missions/paper-spiral.toml"), seed=5)
     assert config.plant.parametric_uncertainty and config.disturbance.paper and config.seed == 5
     assert SitlConfig().plant.parametric_uncertainty is False and SitlConfig().disturbance.paper is False

@@ -1,0 +1,70 @@
+"""Configuration types of the emulated vehicles: plant, disturbance and each vehicle's spec.
+
+They live here so the SITL needs nothing above the control laws; ``autopilot.mission`` reuses
+``PlantConfig`` and ``DisturbanceConfig`` as its ``[plant]`` and ``[disturbance]`` sections (the
+``metadata`` bounds are checked when a mission is loaded), and ``autopilot.sitl_specs`` turns a
+mission into ``VehicleSpec``s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from autopilot.control.params import GainSet, QuadParams, ThrustLimits
+from autopilot.control.rotation import Vector3
+
+VehicleKind = Literal["quad", "rover"]
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    parametric_uncertainty: bool = True  # the paper's a1..a5 x a_scale, b1..b3 x b_scale (plant only);
+    # the rover's inertial terms theta1, theta2 are divided by b_scale likewise
+    a_scale: float = field(default=2.5, metadata={"gt": 0.0})
+    b_scale: float = field(default=1.75, metadata={"gt": 0.0})
+    ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
+    ground_down_m: float = 0.0  # NED down of the ground
+
+
+@dataclass(frozen=True)
+class GustConfig:
+    sigma_mps: float = field(default=1.0, metadata={"ge": 0.0})
+    length_scale_m: float = field(default=50.0, metadata={"gt": 0.0})
+    airspeed_mps: float = field(default=5.0, metadata={"gt": 0.0})
+    drag_per_s: float = field(default=0.3, metadata={"ge": 0.0})
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    paper: bool = True  # the deterministic acceleration disturbance on north and east
+    onset_s: float = field(default=40.0, metadata={"ge": 0.0})
+    ramp_s: float = field(default=1.0, metadata={"gt": 0.0})
+    step_mps2: float = 2.0
+    sine_amplitude_mps2: float = 0.5
+    sine_rate_radps: float = 0.5
+    ugv_slip_mps: float = field(default=0.1, metadata={"ge": 0.0})  # rover wheel slip (70) at the disturbance's peak
+    gust: GustConfig | None = None
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One emulated vehicle; ``airframe``/``gains``/``limits`` None: the server's (``SitlConfig``)."""
+
+    name: str
+    kind: VehicleKind
+    start_ned_m: Vector3 = (0.0, 0.0, 0.0)  # world NED; the down coordinate is put on the ground
+    start_yaw_rad: float = 0.0
+    airframe: QuadParams | None = None
+    gains: GainSet | None = None
+    limits: ThrustLimits | None = None
+
+
+def parse_vehicle_spec(text: str) -> VehicleSpec:
+    """``quad:NAME`` or ``rover:NAME``; ``ValueError`` with a one-line message otherwise."""
+    kind, sep, name = text.partition(":")
+    if not sep or kind not in ("quad", "rover"):
+        raise ValueError(f"expected quad:NAME or rover:NAME, got {text!r}")
+    if not name or not name.replace("_", "").replace("-", "").isalnum():
+        raise ValueError(f"vehicle name must be letters, digits, '-' or '_', got {name!r}")
+    return VehicleSpec(name, "quad" if kind == "quad" else "rover")
