@@ -6,9 +6,10 @@ contact; ``rover_onboard_step`` is the rover's (70)-(71).  The in-process kernel
 change to the airframe's realism (motor lag, drag, sensors) is written here once.
 
 ``freeze_on_ground``: while the quad rests on the ground (its state is on the contact plane, as
-``quad_step`` leaves it) the attitude SMC's adaptive/integral states do not integrate.  The SITL
-freezes them (PX4 does not integrate on the ground); the kernel passes its own setting
-(``sitl.kernel.FREEZE_ON_GROUND``).
+``quad_step`` leaves it) the attitude SMC's adaptive/integral states do not integrate, as PX4's
+do not.  Both callers freeze (``sitl.vehicle_model.FREEZE_ON_GROUND``,
+``sitl.kernel.FREEZE_ON_GROUND``); the bundled missions' quads start airborne or without ground,
+so ``formation simulate`` figures are the same as before the kernel froze.
 """
 
 from __future__ import annotations

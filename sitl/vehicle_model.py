@@ -45,6 +45,7 @@ PHYSICS_HZ = 1000
 PHYSICS_DT = 1.0 / PHYSICS_HZ
 POSITION_LOOP_EVERY = 4  # physics steps per run of the onboard position loop (250 Hz)
 IDLE_THRUST = 0.05  # normalised thrust of armed motors on the ground
+FREEZE_ON_GROUND = True  # the attitude SMC does not integrate while resting on the ground (sitl.plant)
 
 CTRL_MOTORS_OFF = 0
 CTRL_IDLE = 1
@@ -141,8 +142,8 @@ def advance_quad(step0, n_steps, dt, control, x, act, plant, nominal, dist, grou
     ff = scratch[6]
     moment = scratch[7]
     grounded = resting(x, ground_down)
+    attitude_on = control != CTRL_MOTORS_OFF and control != CTRL_IDLE
     for step in range(step0, step0 + n_steps):
-        attitude_on = control != CTRL_MOTORS_OFF and control != CTRL_IDLE
         eul = sp[SPQ_EULER:SPQ_EULER + 3]
         if not attitude_on:
             thrust = 0.0 if control == CTRL_MOTORS_OFF else IDLE_THRUST
@@ -161,7 +162,7 @@ def advance_quad(step0, n_steps, dt, control, x, act, plant, nominal, dist, grou
                     eul = x[Q_EUL:Q_EUL + 3]
             thrust = sp[SPQ_THRUST]
         grounded = quad_onboard_step(x, act, plant, nominal, dist, ground_down, eul, ff, thrust, attitude_on,
-                                     att_gains, att_state, dt, True, acc_ff, moment, work)
+                                     att_gains, att_state, dt, FREEZE_ON_GROUND, acc_ff, moment, work)
     return grounded
 
 
