@@ -53,67 +53,100 @@ def _show(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _convert(tp: Any, value: Any, where: str) -> Any:
-    origin = get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        options = [arg for arg in args if arg is not type(None)]
-        if len(options) == 1:  # "X or nothing": X's own, precise error
-            return _convert(options[0], value, where)
-        for arg in options:
-            try:
-                return _convert(arg, value, where)
-            except ConfigError:
-                continue
+def _convert_union(tp: Any, value: Any, where: str) -> Any:
+    args = get_args(tp)
+    if value is None and type(None) in args:
+        return None
+    options = [arg for arg in args if arg is not type(None)]
+    if len(options) == 1:  # "X or nothing": X's own, precise error
+        return _convert(options[0], value, where)
+    for arg in options:
+        try:
+            return _convert(arg, value, where)
+        except ConfigError:
+            continue
+    raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+
+
+def _convert_float(tp: Any, value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected a number, got {_show(value)}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ConfigError(f"{where}: expected a finite number, got {_show(value)}")
+    return out
+
+
+def _convert_int(tp: Any, value: Any, where: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(f"{where}: expected an integer, got {_show(value)}")
+    return value
+
+
+def _convert_bool(tp: Any, value: Any, where: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{where}: expected true or false, got {_show(value)}")
+    return value
+
+
+def _convert_str(tp: Any, value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise ConfigError(f"{where}: expected a string, got {_show(value)}")
+    return value
+
+
+def _convert_literal(tp: Any, value: Any, where: str) -> Any:
+    if value not in get_args(tp):
         raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where}: expected a number, got {_show(value)}")
-        out = float(value)
-        if not math.isfinite(out):
-            raise ConfigError(f"{where}: expected a finite number, got {_show(value)}")
-        return out
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where}: expected an integer, got {_show(value)}")
-        return value
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true or false, got {_show(value)}")
-        return value
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected a string, got {_show(value)}")
-        return value
-    if origin is typing.Literal:
-        if value not in get_args(tp):
-            raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
-        return value
-    if origin is tuple:
-        args = get_args(tp)
-        if not isinstance(value, list):
-            raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ConfigError(f"{where}: expected {_describe(tp)}, got {len(value)} values")
-        return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
-    if origin is list:
-        (arg,) = get_args(tp)
-        if not isinstance(value, list):
-            raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
-        return [_convert(arg, v, f"{where}[{i}]") for i, v in enumerate(value)]
+    return value
+
+
+def _convert_tuple(tp: Any, value: Any, where: str) -> tuple:
+    args = get_args(tp)
+    if not isinstance(value, list):
+        raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
+    if len(value) != len(args):
+        raise ConfigError(f"{where}: expected {_describe(tp)}, got {len(value)} values")
+    return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+
+
+def _convert_list(tp: Any, value: Any, where: str) -> list:
+    (arg,) = get_args(tp)
+    if not isinstance(value, list):
+        raise ConfigError(f"{where}: expected {_describe(tp)}, got {_show(value)}")
+    return [_convert(arg, v, f"{where}[{i}]") for i, v in enumerate(value)]
+
+
+def _convert_table(tp: Any, value: Any, where: str) -> Any:
+    if not isinstance(value, dict):
+        raise ConfigError(f"{where}: expected a table, got {_show(value)}")
     if dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where}: expected a table, got {_show(value)}")
         return load_dataclass(tp, value, where)
-    if origin is dict:  # a raw table, checked later by whoever interprets it
-        if not isinstance(value, dict):
-            raise ConfigError(f"{where}: expected a table, got {_show(value)}")
-        return value
-    raise TypeError(f"unsupported field type {tp!r} at {where}")  # a bug in our schema, not user input
+    return value  # a raw table (dict), checked later by whoever interprets it
+
+
+_SCALAR_CONVERTERS = {float: _convert_float, int: _convert_int, bool: _convert_bool, str: _convert_str}
+_GENERIC_CONVERTERS = {typing.Union: _convert_union, types.UnionType: _convert_union, typing.Literal: _convert_literal,
+                       tuple: _convert_tuple, list: _convert_list, dict: _convert_table}
+
+
+def _converter(tp: Any) -> Any:
+    """The ``_convert_*`` function for annotation ``tp``, or None for an unsupported type."""
+    if tp in _SCALAR_CONVERTERS:
+        return _SCALAR_CONVERTERS[tp]
+    if dataclasses.is_dataclass(tp):
+        return _convert_table
+    return _GENERIC_CONVERTERS.get(get_origin(tp))
+
+
+def _convert(tp: Any, value: Any, where: str) -> Any:
+    """``value`` (from TOML) as annotation ``tp``; ConfigError naming ``where`` if it is not one."""
+    convert = _converter(tp)
+    if convert is None:
+        raise TypeError(f"unsupported field type {tp!r} at {where}")  # a bug in our schema, not user input
+    return convert(tp, value, where)
 
 
 def _check_range(f: dataclasses.Field, value: Any, where: str) -> None:
@@ -134,27 +167,35 @@ def _check_range(f: dataclasses.Field, value: Any, where: str) -> None:
             raise ConfigError(f"{where}: expected a value <= {meta['le']}, got {_show(value)}")
 
 
+def _check_known_keys(fields: dict[str, dataclasses.Field], table: dict, prefix: str) -> None:
+    for key in table:
+        if key not in fields:
+            allowed = ", ".join(sorted(fields))
+            raise ConfigError(f"{prefix}{key}: unknown key (expected one of: {allowed})")
+
+
+def _field_value(f: dataclasses.Field, tp: Any, value: Any, where: str, base: Any) -> Any:
+    """The checked value of field ``f`` given in the table (a sub-table is merged into ``base``'s)."""
+    sub_base = getattr(base, f.name) if base is not None else None
+    if dataclasses.is_dataclass(tp) and isinstance(value, dict) and sub_base is not None:
+        out = load_dataclass(tp, value, where, sub_base)
+    else:
+        out = _convert(tp, value, where)
+    _check_range(f, out, where)
+    return out
+
+
 def load_dataclass(cls: type, table: dict, where: str = "", base: Any = None) -> Any:
     """Build ``cls`` from ``table``; fields absent from the table come from ``base`` or defaults."""
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     prefix = f"{where}." if where else ""
-    for key in table:
-        if key not in fields:
-            allowed = ", ".join(sorted(fields))
-            raise ConfigError(f"{prefix}{key}: unknown key (expected one of: {allowed})")
+    _check_known_keys(fields, table, prefix)
     kwargs = {}
     for name, f in fields.items():
         key_where = f"{prefix}{name}"
         if name in table:
-            sub_base = getattr(base, name) if base is not None else None
-            tp = hints[name]
-            if dataclasses.is_dataclass(tp) and isinstance(table[name], dict) and sub_base is not None:
-                value = load_dataclass(tp, table[name], key_where, sub_base)
-            else:
-                value = _convert(tp, table[name], key_where)
-            _check_range(f, value, key_where)
-            kwargs[name] = value
+            kwargs[name] = _field_value(f, hints[name], table[name], key_where, base)
         elif base is not None:
             kwargs[name] = getattr(base, name)
         elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
