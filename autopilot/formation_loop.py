@@ -64,9 +64,9 @@ class FormationLoop:
     @classmethod
     def from_mission(cls, mission: Mission, *, controller: str | None = None, gains: str | None = None,
                      rate_hz: float | None = None, duration_s: float | None = None) -> "FormationLoop":
-        controller = controller or mission.controller.kind
-        gains = gains or mission.controller.gains
-        dt = 1.0 / float(rate_hz or mission.controller.rate_hz)
+        controller = mission.resolve_controller(controller)
+        gains = mission.resolve_gains("simulate", gains)  # fly passes its own (Mission.resolve_gains("fly", ...))
+        dt = 1.0 / mission.resolve_rate_hz("simulate", rate_hz)
         gain_set = mission.gain_set(gains)
         vehicles = mission.ordered_vehicles()
         index = {v.name: i for i, v in enumerate(vehicles)}

@@ -11,14 +11,21 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from .config import ConfigError, load_dataclass
-from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
+from .control.formation import rigid_slot
+from .control.params import (
+    GAIN_SETS,
+    FormationGains,
+    GainSet,
+    QuadParams,
+    ThrustLimits,
+    UgvParams,
+)
 from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
 from .inspection.planner import InspectionPlan, plan_inspection
 from .inspection.schema import InspectionConfig
@@ -26,6 +33,8 @@ from .inspection.schema import InspectionConfig
 ControllerKind = Literal["ansts", "ast", "pid"]
 GainSetName = Literal["paper", "tuned"]
 CONTROLLERS: tuple[str, ...] = ("ansts", "ast", "pid")
+Command = Literal["simulate", "fly"]
+COMMAND_RATE_HZ: dict[str, float] = {"simulate": 1000.0, "fly": 100.0}  # each command's loop rate by default
 INSPECTION_HOLD_S = 2.0  # default duration of an inspection mission: its plan plus this
 
 
@@ -37,7 +46,8 @@ class MissionError(ConfigError):
 class ControllerConfig:
     kind: ControllerKind = "ansts"
     gains: GainSetName = "paper"
-    rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
+    # companion loop rate of both commands (None: each command's own, COMMAND_RATE_HZ)
+    rate_hz: float | None = field(default=None, metadata={"gt": 0.0, "le": 1000.0})
 
 
 @dataclass(frozen=True)
@@ -117,6 +127,8 @@ class FlyConfig:
     follower_lost: Literal["continue", "hold"] = "continue"  # the others' reaction to a lost follower
     finish: Literal["land", "rtl"] = "land"
     gains: GainSetName | None = None  # gain set fly uses by default (None: [controller].gains)
+    rate_hz: float | None = field(default=None, metadata={"gt": 0.0, "le": 1000.0})  # fly's loop rate by
+    # default (None: [controller].rate_hz, else fly's own 100 Hz)
 # --- end [fly] ---
 
 
@@ -147,9 +159,32 @@ class Mission:
             raise MissionError(f"{self.source}: inspection: the mission has no [inspection] section")
         return plan_inspection(self.inspection, self.vehicles, Path(self.source).parent)
 
+    def resolve_controller(self, cli_value: str | None = None) -> str:
+        """The controller a command flies: ``--controller`` if given, else ``[controller] kind``."""
+        return cli_value or self.controller.kind
+
+    def resolve_gains(self, command: Command, cli_value: str | None = None) -> str:
+        """The gain set ``command`` flies: ``--gains``, else (fly) ``[fly] gains``, else ``[controller] gains``."""
+        if cli_value:
+            return cli_value
+        if command == "fly" and self.fly.gains is not None:
+            return self.fly.gains
+        return self.controller.gains
+
+    def resolve_rate_hz(self, command: Command, cli_value: float | None = None) -> float:
+        """The loop rate of ``command``: ``--rate``, else (fly) ``[fly] rate_hz``, else
+        ``[controller] rate_hz``, else the command's own (``COMMAND_RATE_HZ``)."""
+        if cli_value is not None:
+            return float(cli_value)
+        if command == "fly" and self.fly.rate_hz is not None:
+            return self.fly.rate_hz
+        if self.controller.rate_hz is not None:
+            return self.controller.rate_hz
+        return COMMAND_RATE_HZ[command]
+
     def gain_set(self, name: str | None = None) -> GainSet:
-        """The named gain set (default: the mission's) with the mission's overrides applied."""
-        base = GAIN_SETS[name or self.controller.gains]
+        """The named gain set (default: ``[controller] gains``) with the mission's overrides applied."""
+        base = GAIN_SETS[self.resolve_gains("simulate", name)]
         merged = load_dataclass(GainSet, self.gains, "gains", base) if self.gains else base
         return dataclasses.replace(merged, formation=self.formation)
 
@@ -289,9 +324,8 @@ def start_positions(mission: Mission) -> dict[str, tuple[tuple[float, float, flo
             pos = tuple(float(x) for x in ref.pos[0])
         else:
             (lp, lyaw) = out[v.follow]
-            fwd, right, down = v.offset_m
-            c, s = math.cos(lyaw), math.sin(lyaw)
-            pos = (lp[0] + c * fwd - s * right, lp[1] + s * fwd + c * right, lp[2] + down)
+            slot, _, _ = rigid_slot(lp, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), lyaw, 0.0, 0.0, v.offset_m)
+            pos = tuple(float(x) for x in slot)
         if v.type == "rover" or (mission.plant.ground and pos[2] > mission.plant.ground_down_m):
             pos = (pos[0], pos[1], mission.plant.ground_down_m)
         yaw = float(ref.yaw[0]) if ref is not None and v.start_ned_m is None else v.start_yaw_rad

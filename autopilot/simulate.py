@@ -82,7 +82,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
     p.add_argument("--controller", choices=[*CONTROLLERS, "all"], help="default: the mission's")
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
-    p.add_argument("--rate", type=float, metavar="HZ", help="companion loop rate, 1..1000 Hz (default 1000)")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="companion loop rate, 1..1000 Hz (default: the mission's [controller] rate_hz, else 1000)")
     p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="link delay of state and setpoints")
     p.add_argument("--compensate-delay", action="store_true",
                    help="predict each measured state forward over the delay (as `fly` does)")
@@ -98,14 +99,14 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--rate: expected a rate in 1..1000 Hz, got {args.rate:g}")
     if not 0.0 <= args.delay_ms <= 1000.0:
         raise UserError(f"--delay-ms: expected 0..1000 ms, got {args.delay_ms:g}")
-    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller or mission.controller.kind]
-    rate = args.rate if args.rate is not None else 1000.0
-    results, runs, raw = run_simulation(mission, controllers, gains=args.gains, rate_hz=rate, delay_ms=args.delay_ms,
+    controllers = list(CONTROLLERS) if args.controller == "all" else [mission.resolve_controller(args.controller)]
+    rate = mission.resolve_rate_hz("simulate", args.rate)
+    gains = mission.resolve_gains("simulate", args.gains)
+    results, runs, raw = run_simulation(mission, controllers, gains=gains, rate_hz=rate, delay_ms=args.delay_ms,
                                         seed=args.seed, console=console, show_progress=console.is_terminal,
                                         compensate_delay=args.compensate_delay)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    gains = args.gains or mission.controller.gains
     print_report(console, mission.name, results, mission.report.at_s)
     for c, res in raw.items():
         console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "

@@ -76,9 +76,9 @@ def _disturbance_tables(mission: Mission, n_quads: int, n_rovers: int, n_steps: 
 def simulate(mission: Mission, *, controller: str | None = None, gains: str | None = None,
              rate_hz: float | None = None, delay_ms: float = 0.0, seed: int | None = None,
              predict_horizon_s: float = 0.0, progress: Callable[[float], None] | None = None) -> SimResult:
-    controller = controller or mission.controller.kind
-    gains = gains or mission.controller.gains
-    rate_hz = float(rate_hz or mission.controller.rate_hz)
+    controller = mission.resolve_controller(controller)
+    gains = mission.resolve_gains("simulate", gains)
+    rate_hz = mission.resolve_rate_hz("simulate", rate_hz)
     seed = mission.seed if seed is None else seed
     dt = 1.0 / PHYSICS_HZ
     n_steps = int(round(mission.duration_s * PHYSICS_HZ))

@@ -46,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
     p.add_argument("--controller", choices=CONTROLLERS, help="default: the mission's")
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
-    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="loop rate, 20..250 Hz (default 100)")
+    p.add_argument("--rate", type=float, metavar="HZ",
+                   help="loop rate, 20..250 Hz (default: the mission's [fly] rate_hz, else [controller] rate_hz, else 100)")
     p.add_argument("--connect", action="append", default=[], metavar="NAME=URL",
                    help="vehicle NAME's autopilot at URL[#SYSID] (repeatable; default: the mission's url, "
                         "else the bundled SITL)")
@@ -76,10 +77,18 @@ class BundledSettings:
         return f"bundled SITL ({clock}, latency {self.latency_s * 1e3:g} ms, loss {self.loss:g})"
 
 
-def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:
+def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
+    """Controller, gain set and loop rate of the flight: the command line's, else the mission's."""
+    rate_hz = mission.resolve_rate_hz("fly", args.rate)
     low, high = RATE_RANGE_HZ
-    if not low <= args.rate <= high:
-        raise UserError(f"--rate: expected a rate in {low:g}..{high:g} Hz, got {args.rate:g}")
+    if not low <= rate_hz <= high:
+        where = "--rate" if args.rate is not None else f"{mission.source}: rate_hz (fly's loop rate)"
+        raise UserError(f"{where}: expected a rate in {low:g}..{high:g} Hz, got {rate_hz:g}")
+    return FlyOptions(controller=mission.resolve_controller(args.controller), gains=mission.resolve_gains("fly", args.gains),
+                      rate_hz=rate_hz, delay_compensation=not args.no_delay_compensation)
+
+
+def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:
     if not 0.0 < args.speedup <= MAX_SPEEDUP:
         raise UserError(f"--speedup: expected a factor in (0, {MAX_SPEEDUP:g}], got {args.speedup:g}")
     if not 0.0 <= args.link_latency_ms <= 1000.0:
@@ -105,14 +114,12 @@ def run(args: argparse.Namespace) -> int:
                         handlers=[RichHandler(console=Console(stderr=True), show_time=False, show_path=False)])
     mission = load_mission(args.mission)
     endpoints = vehicle_endpoints(mission, args.connect)
+    options = fly_options(args, mission)
     bundled = _check(args, endpoints)
-    options = FlyOptions(controller=args.controller, gains=args.gains, rate_hz=args.rate,
-                         delay_compensation=not args.no_delay_compensation)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    gains = args.gains or mission.fly.gains or mission.controller.gains
-    if gains == "paper" and args.rate < PAPER_GAINS_MIN_RATE_HZ:
-        console.print(f"note: the paper gain set is a 1 kHz design and diverges at {args.rate:g} Hz "
+    if options.gains == "paper" and options.rate_hz < PAPER_GAINS_MIN_RATE_HZ:
+        console.print(f"note: the paper gain set is a 1 kHz design and diverges at {options.rate_hz:g} Hz "
                       "(docs/control.md); --gains tuned flies the companion's set", style="yellow")
     try:
         result = asyncio.run(_fly(mission, options, endpoints, bundled, out, console))

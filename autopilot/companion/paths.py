@@ -16,9 +16,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, REF_YAW_RATE
+from autopilot.control.formation import (
+    REF_ACC,
+    REF_N,
+    REF_POS,
+    REF_VEL,
+    REF_YAW,
+    REF_YAW_ACC,
+    REF_YAW_RATE,
+    rigid_slot,
+)
 from autopilot.control.loop import KIND_QUAD, M_EUL, M_POS
-from autopilot.control.trajectory import ReferenceSamples, Trajectory, quintic_coefficients
+from autopilot.control.trajectory import (
+    ReferenceSamples,
+    Trajectory,
+    quintic_coefficients,
+)
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
 
@@ -82,16 +95,10 @@ def start_slots(loop: FormationLoop) -> np.ndarray:
             out[i] = loop.traj_tables[loop.traj_index[i], 0]
             continue
         lp = out[lead]
-        yaw, w, w_dot = lp[REF_YAW], lp[REF_YAW_RATE], lp[REF_YAW_ACC]
-        c, s = math.cos(yaw), math.sin(yaw)
-        fwd, right, down = loop.form_offset[i]
-        d = np.array([c * fwd - s * right, s * fwd + c * right])  # R(yaw) offset
-        jd = np.array([-d[1], d[0]])  # the offset turned by 90 deg (its derivative per unit yaw rate)
         row = lp.copy()
-        row[REF_POS:REF_POS + 2] += d
-        row[REF_POS + 2] += down
-        row[REF_VEL:REF_VEL + 2] += w * jd
-        row[REF_ACC:REF_ACC + 2] += w_dot * jd - w * w * d
+        row[REF_POS:REF_POS + 3], row[REF_VEL:REF_VEL + 3], row[REF_ACC:REF_ACC + 3] = rigid_slot(
+            lp[REF_POS:REF_POS + 3], lp[REF_VEL:REF_VEL + 3], lp[REF_ACC:REF_ACC + 3],
+            lp[REF_YAW], lp[REF_YAW_RATE], lp[REF_YAW_ACC], loop.form_offset[i])
         out[i] = row
     return out
 

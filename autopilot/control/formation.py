@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ._jit import jit
 from .smc import implicit_sqrt_term, sgn, wrap_angle
 
@@ -37,6 +39,37 @@ REF_YAW = 9
 REF_YAW_RATE = 10
 REF_YAW_ACC = 11
 REF_N = 12
+
+
+def rigid_slot(leader_pos, leader_vel, leader_acc, leader_yaw, leader_yaw_rate, leader_yaw_acc, offset):
+    """NED position, velocity and acceleration of a slot rigidly at ``offset`` from its leader.
+
+    The one home of the slot geometry outside the jitted governor: ``offset`` is (forward,
+    right, down) in the leader frame; the leader's state is (..., 3) arrays and (...) yaw, yaw
+    rate and yaw acceleration (one sample or a whole series).  With ``d = R(psi_L) offset``
+    (the inverse of (10)-(11)) and ``J d = (-d_y, d_x)``::
+
+        p = p_L + d,   p' = v_L + psi' J d,   p'' = a_L + psi'' J d - psi'^2 d
+
+    which is (18) at the governor's steady state ``d_r = d^d`` (``formation_reference`` computes
+    the same with the governed offset and its rate; tests/control/test_control_formation.py checks
+    the two agree).  Returns (pos, vel, acc), each (..., 3).
+    """
+    forward, right, down = offset
+    yaw = np.asarray(leader_yaw, dtype=float)
+    w = np.asarray(leader_yaw_rate, dtype=float)
+    w_dot = np.asarray(leader_yaw_acc, dtype=float)
+    lp, lv, la = (np.asarray(x, dtype=float) for x in (leader_pos, leader_vel, leader_acc))
+    c, s = np.cos(yaw), np.sin(yaw)
+    # p_L + R d, summed left to right (as the simulator's start positions always were: bit for bit)
+    pos = np.stack([lp[..., 0] + c * forward - s * right, lp[..., 1] + s * forward + c * right, lp[..., 2] + down],
+                   axis=-1)
+    rel_n, rel_e = c * forward - s * right, s * forward + c * right
+    perp_n, perp_e = -rel_e, rel_n  # J R d: the offset turned by 90 deg (its derivative per unit yaw rate)
+    vel = np.stack([lv[..., 0] + w * perp_n, lv[..., 1] + w * perp_e, lv[..., 2]], axis=-1)
+    acc = np.stack([la[..., 0] + (w_dot * perp_n - w * w * rel_n), la[..., 1] + (w_dot * perp_e - w * w * rel_e),
+                    la[..., 2]], axis=-1)
+    return pos, vel, acc
 
 
 @jit

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import ConfigError
+from ..control.formation import rigid_slot
 from ..control.trajectory import ReferenceSamples, Trajectory
 
 PLANNING_MARGIN = 0.9  # the planner asks for at most this fraction of each limit
@@ -314,17 +315,9 @@ def plan_path(waypoints, cruise_mps: float, limits: KinematicLimits, slots: np.n
 def slot_reference(leader: ReferenceSamples, offset: tuple[float, float, float]) -> ReferenceSamples:
     """The reference of a slot at (forward, right, down) ``offset`` rigidly attached to ``leader``.
 
-    ``p = p_L + R(psi) d``, ``p' = v_L + psi' J R d``, ``p'' = a_L + psi'' J R d - psi'^2 R d``.
+    ``p = p_L + R(psi) d``, ``p' = v_L + psi' J R d``, ``p'' = a_L + psi'' J R d - psi'^2 R d``
+    (``autopilot.control.formation.rigid_slot``).
     """
-    forward, right, down = offset
-    c, s = np.cos(leader.yaw), np.sin(leader.yaw)
-    rel = np.column_stack([c * forward - s * right, s * forward + c * right])
-    perp = np.column_stack([-rel[:, 1], rel[:, 0]])
-    w, w_dot = leader.yaw_rate[:, None], leader.yaw_acc[:, None]
-    zero = np.zeros((len(leader.t), 1))
-    return ReferenceSamples(
-        t=leader.t, pos=leader.pos + np.column_stack([rel, zero + down]),
-        vel=leader.vel + np.column_stack([w * perp, zero]),
-        acc=leader.acc + np.column_stack([w_dot * perp - w * w * rel, zero]),
-        yaw=leader.yaw, yaw_rate=leader.yaw_rate, yaw_acc=leader.yaw_acc,
-    )
+    pos, vel, acc = rigid_slot(leader.pos, leader.vel, leader.acc, leader.yaw, leader.yaw_rate, leader.yaw_acc, offset)
+    return ReferenceSamples(t=leader.t, pos=pos, vel=vel, acc=acc,
+                            yaw=leader.yaw, yaw_rate=leader.yaw_rate, yaw_acc=leader.yaw_acc)

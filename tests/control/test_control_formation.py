@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from autopilot.control.formation import (
-    FORM_D_X, FORM_D_Y, FORM_N, REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, formation_init, formation_reference,
-    offset_in_leader_frame,
+    FORM_D_X, FORM_D_Y, FORM_N, FORM_PSI, REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, formation_init, formation_reference,
+    offset_in_leader_frame, rigid_slot,
 )
 from autopilot.control.params import FormationGains
 
@@ -87,3 +87,34 @@ def test_reference_velocity_and_acceleration_are_the_derivatives_of_the_referenc
     # ... up to (58)'s switching term, whose rate eta2 sgn(S) the acceleration reference omits.
     eta2 = max(FormationGains().eta2[:2])
     assert np.max(np.abs(a_fd[late] - a[1:-1][late])) < 3 * eta2
+
+
+@pytest.mark.parametrize("yaw_rate, yaw_acc", [(0.0, 0.0), (0.4, -0.3)])
+def test_rigid_slot_is_the_governors_steady_state(yaw_rate, yaw_acc):
+    """``rigid_slot`` (the one slot-geometry home) and (18) with ``d_r = d^d`` give the same slot."""
+    pos, vel, acc, yaw = leader_state(1.3, yaw_rate)
+    offset = np.array([-2.0, 1.5, 0.5])
+    state = np.zeros(FORM_N)
+    state[FORM_D_X], state[FORM_D_Y] = offset[0], offset[1]
+    state[FORM_PSI] = yaw  # the follower heads as the leader
+    out = np.zeros(REF_N)
+    # A leader at rest in its own frame (no body velocity) keeps the governed offset still: d' = 0.
+    formation_reference(pos, np.zeros(3), acc, yaw, yaw_rate, yaw_acc, offset, state, GAINS, 0.01, False, out)
+    slot_pos, slot_vel, slot_acc = rigid_slot(pos, np.zeros(3), acc, yaw, yaw_rate, yaw_acc, tuple(offset))
+    np.testing.assert_allclose(out[REF_POS:REF_POS + 3], slot_pos, atol=1e-12)
+    np.testing.assert_allclose(out[REF_VEL:REF_VEL + 3], slot_vel, atol=1e-12)
+    np.testing.assert_allclose(out[REF_ACC:REF_ACC + 3], slot_acc, atol=1e-12)
+
+
+def test_rigid_slot_by_hand_and_over_a_series():
+    """A leader heading east (yaw 90 deg): forward is east, right is south."""
+    pos, vel, acc = rigid_slot((1.0, 2.0, -3.0), (0.5, 0.0, 0.1), (0.0, 0.0, 0.0), math.pi / 2, 0.2, 0.1,
+                               (2.0, 1.0, 0.5))
+    # R d = (-1, 2) (north, east); J R d = (-2, -1).
+    np.testing.assert_allclose(pos, [1.0 - 1.0, 2.0 + 2.0, -2.5], atol=1e-12)
+    np.testing.assert_allclose(vel, [0.5 + 0.2 * -2.0, 0.2 * -1.0, 0.1], atol=1e-12)
+    np.testing.assert_allclose(acc, [0.1 * -2.0 - 0.04 * -1.0, 0.1 * -1.0 - 0.04 * 2.0, 0.0], atol=1e-12)
+    yaw = np.array([0.0, math.pi / 2])
+    series = rigid_slot(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros((2, 3)), yaw, np.zeros(2), np.zeros(2),
+                        (2.0, 1.0, 0.5))
+    np.testing.assert_allclose(series[0], [[2.0, 1.0, 0.5], [-1.0, 2.0, 0.5]], atol=1e-12)

@@ -33,14 +33,20 @@ def test_inspection_mission_summary(path):
     assert summary.passes >= 2
 
 
+def design_rate_hz(mission) -> float:
+    """An inspection mission at the companion's loop rate (`fly`, 100 Hz); the paper scenario at
+    `simulate`'s (1 kHz, what its paper gains are designed for)."""
+    return mission.resolve_rate_hz("fly" if mission.inspection is not None else "simulate")
+
+
 @pytest.fixture(scope="module")
 def flown():
-    """ANSTS-SMC runs of every shipped mission with the mission's gains and loop rate."""
+    """ANSTS-SMC runs of every shipped mission with its [controller] gains at its design rate."""
     out = {}
     for path in SHIPPED:
         mission = load_mission(path)
-        _, runs, raw = run_simulation(mission, ["ansts"], gains=None, rate_hz=None, delay_ms=0.0, seed=None,
-                                      console=Console(quiet=True), show_progress=False)
+        _, runs, raw = run_simulation(mission, ["ansts"], gains=None, rate_hz=design_rate_hz(mission), delay_ms=0.0,
+                                      seed=None, console=Console(quiet=True), show_progress=False)
         out[path.stem] = (mission, runs, raw["ansts"])
     return out
 
