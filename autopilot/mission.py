@@ -18,14 +18,7 @@ from typing import Any, Literal
 
 from .config import ConfigError, load_dataclass
 from .control.formation import rigid_slot
-from .control.params import (
-    GAIN_SETS,
-    FormationGains,
-    GainSet,
-    QuadParams,
-    ThrustLimits,
-    UgvParams,
-)
+from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
 from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
 from .inspection.planner import InspectionPlan, plan_inspection
 from .inspection.schema import InspectionConfig

@@ -16,22 +16,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.formation import (
-    REF_ACC,
-    REF_N,
-    REF_POS,
-    REF_VEL,
-    REF_YAW,
-    REF_YAW_ACC,
-    REF_YAW_RATE,
-    rigid_slot,
-)
+from autopilot.control.formation import (REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, REF_YAW_RATE,
+                                         rigid_slot)
 from autopilot.control.loop import KIND_QUAD, M_EUL, M_POS
-from autopilot.control.trajectory import (
-    ReferenceSamples,
-    Trajectory,
-    quintic_coefficients,
-)
+from autopilot.control.trajectory import ReferenceSamples, Trajectory, quintic_coefficients
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
 
