@@ -132,3 +132,12 @@ def test_rover_compensation_is_the_papers_equation_with_a_large_coriolis_term():
     ugv_control(pos, heading, speed, yaw_rate, ref_pos, ref_vel, state, params, gains, dt, True, out)
     np.testing.assert_allclose(out, expected, rtol=1e-12)
     np.testing.assert_allclose([state[UGV_STATE_PREV_UD], state[UGV_STATE_PREV_WD]], v_d, rtol=1e-12)
+
+
+def test_pid_velocity_corrections_are_clamped_to_the_velocity_limits():
+    """A far setpoint asks for at most PID_XY_VEL_MAX horizontally (direction kept) and PID_Z_VEL_MAX vertically."""
+    g = pid_gains()
+    ref_pos = np.array([30.0, 40.0, -10.0])  # P corrections 27, 36, -11 m/s: beyond 12 and 3 m/s
+    state, out = np.zeros((3, 2)), np.zeros(3)
+    pid_cascade(np.zeros(3), np.zeros(3), ref_pos, np.zeros(3), np.zeros(3), state, g, 0.01, False, out)
+    np.testing.assert_allclose(out, [1.8 * 12.0 * 0.6, 1.8 * 12.0 * 0.8, 4.0 * -3.0], rtol=1e-12)

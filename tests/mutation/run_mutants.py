@@ -1,0 +1,287 @@
+"""A repeatable mutation run over autopilot/control, link and autopilot/companion.
+
+Each entry of ``MUTANTS`` is one plausible bug: a file, an exact snippet of its source (it must
+occur exactly once), its replacement, and the test paths that should notice it.  The harness
+copies the working tree once to a temporary directory (the working tree itself is never
+written), then for every selected mutant: writes the mutated file into the copy, runs
+``pytest <tests> -x -q`` there with ``PYTHONPATH=<copy>`` and ``MAVFORMATION_CACHE=<copy>/.nbcache``
+under a per-mutant timeout, restores the file, and records the outcome:
+
+    killed     the tests failed (or errored while collecting) on the mutant -- good
+    timeout    the tests did not finish within --timeout (counted as killed)
+    survived   the tests passed on the mutant -- a gap in the tests
+    stale      the snippet is not in the file exactly once (the code moved on: update the entry)
+    error      pytest found no tests or was misused (exit 4/5): fix the entry's test paths
+
+The score is (killed + timeout) / (killed + timeout + survived).  numba's on-disk cache is keyed
+by a hash of the sources (autopilot/control/_jit.py), so a mutant is compiled afresh and the
+original's kernels are reused after it is restored.
+
+Usage (from the repository root, with the project's venv active)::
+
+    python tests/mutation/run_mutants.py --list                 # the mutants, numbered
+    python tests/mutation/run_mutants.py --check                # every snippet still applies?
+    python tests/mutation/run_mutants.py                        # all of them (slow: minutes each)
+    python tests/mutation/run_mutants.py sts-exponent pid-integral-output --timeout 120
+    python tests/mutation/run_mutants.py --no-baseline 3 7      # by number, skip the clean run
+
+Before the mutants, the selected mutants' test paths run once on the unmutated copy (the
+baseline): a mutant is only "killed" if those tests pass without it.  The exit status is 0 when
+no selected mutant survived or went stale, 1 otherwise (2 for a failing baseline).
+
+The file is not named ``test_*.py``, so pytest never collects or imports it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+COPY_IGNORE = shutil.ignore_patterns(".git", ".nbcache", "__pycache__", ".pytest_cache", ".hypothesis", "out",
+                                     "*.egg-info", ".venv", "*.tlog")
+CONTROL = ("tests/control",)
+LINK = ("tests/link",)
+COMPANION = ("tests/companion",)
+COMPANION_UNITS = ("tests/companion/test_companion_units.py",)
+
+
+@dataclass(frozen=True)
+class Mutant:
+    name: str
+    path: str  # relative to the repository root
+    original: str  # exact snippet, occurring once in the file
+    replacement: str
+    tests: tuple[str, ...]  # test paths (files or folders) that should kill it
+
+
+MUTANTS: tuple[Mutant, ...] = (
+    # --- autopilot/control: the laws ---------------------------------------------------------------
+    Mutant("sts-exponent", "autopilot/control/smc.py",
+           "        s_half = sig(s, 0.5)", "        s_half = sig(s, 0.6)", CONTROL),
+    Mutant("sts-integral-sign", "autopilot/control/smc.py",
+           "v = v - (g[AXIS_KD_INT] / k_ed) * sgn(s) * dt", "v = v + (g[AXIS_KD_INT] / k_ed) * sgn(s) * dt", CONTROL),
+    Mutant("adaptation-sign", "autopilot/control/smc.py",
+           "rate = -zeta * s / k_ed  # (69)", "rate = zeta * s / k_ed  # (69)", CONTROL),
+    Mutant("projection-direction", "autopilot/control/smc.py",
+           "if d_hat >= d_max and rate > 0.0:", "if d_hat >= d_max and rate < 0.0:", CONTROL),
+    Mutant("terminal-blend-slope", "autopilot/control/smc.py",
+           "a = 0.5 * (3.0 - gamma)", "a = 0.5 * (3.0 + gamma)", CONTROL),
+    Mutant("implicit-root", "autopilot/control/smc.py",
+           "y = 0.5 * (math.sqrt(c * c + 4.0 * a) - c)", "y = 0.5 * (math.sqrt(c * c + 4.0 * a) + c)", CONTROL),
+    Mutant("wrap-angle-period", "autopilot/control/smc.py",
+           "return (a + math.pi) % (2.0 * math.pi) - math.pi", "return (a + math.pi) % math.pi - math.pi", CONTROL),
+    Mutant("pid-integral-output", "autopilot/control/pid.py",
+           "out_acc[i] = ref_acc[i] + kp * err + ki * integ + kd * deriv",
+           "out_acc[i] = ref_acc[i] + kp * err + kd * deriv", CONTROL),
+    Mutant("pid-integral-state", "autopilot/control/pid.py",
+           "            integ += err * dt\n", "            integ += 0.0\n", CONTROL),
+    Mutant("pid-derivative-sign", "autopilot/control/pid.py",
+           "deriv = (err - state[i, PID_STATE_PREV_ERR]) / dt", "deriv = (state[i, PID_STATE_PREV_ERR] - err) / dt",
+           CONTROL),
+    Mutant("pid-z-velocity-clamp", "autopilot/control/pid.py",
+           "vz = min(max(vz, -gains[PID_Z_VEL_MAX]), gains[PID_Z_VEL_MAX])", "vz = vz", CONTROL),
+    Mutant("rover-coriolis-sign", "autopilot/control/ugv.py",
+           "u_r = t1 * (du_d + tu) - t3 * yaw_rate * w_d", "u_r = t1 * (du_d + tu) + t3 * yaw_rate * w_d", CONTROL),
+    Mutant("rover-kinematic-inverse", "autopilot/control/ugv.py",
+           "w_d = (-s * cmd_x + c * cmd_y) / a", "w_d = (s * cmd_x + c * cmd_y) / a", CONTROL),
+    Mutant("rover-feedforward-dropped", "autopilot/control/ugv.py",
+           "cmd_x = ref_vel[0] + gains[UGV_L_X]", "cmd_x = 0.0 * ref_vel[0] + gains[UGV_L_X]", CONTROL),
+    Mutant("formation-error-sign", "autopilot/control/formation.py",
+           "chi0 = offset[0] - d_x", "chi0 = d_x - offset[0]", CONTROL),
+    Mutant("formation-twisting-sign", "autopilot/control/formation.py",
+           "state[FORM_V_SW + k] -= gains[2, k]", "state[FORM_V_SW + k] += gains[2, k]", CONTROL),
+    Mutant("formation-down-offset", "autopilot/control/formation.py",
+           "out[REF_POS + 2] = leader_pos[2] + offset[2]", "out[REF_POS + 2] = leader_pos[2] - offset[2]", CONTROL),
+    Mutant("leader-frame-rotation", "autopilot/control/formation.py",
+           "out[0] = c * dx + s * dy", "out[0] = c * dx - s * dy", CONTROL),
+    Mutant("thrust-roll-sign", "autopilot/control/position.py",
+           "s_phi = k * (-ax * s_psi + ay * c_psi)", "s_phi = k * (ax * s_psi + ay * c_psi)", CONTROL),
+    Mutant("thrust-vertical-sign", "autopilot/control/position.py",
+           "fz = g - acc[2]", "fz = g + acc[2]", CONTROL),
+    Mutant("prediction-half-acceleration", "autopilot/control/loop.py",
+           "meas[v, M_VEL + i] * horizon + 0.5 * a * horizon * horizon",
+           "meas[v, M_VEL + i] * horizon + a * horizon * horizon", (*CONTROL, *COMPANION_UNITS)),
+    # --- link: MAVLink ------------------------------------------------------------------------------
+    Mutant("command-refusal-ignored", "link/vehicle.py",
+           "if check and result is not MavResult.ACCEPTED:", "if check and result is MavResult.ACCEPTED:", LINK),
+    Mutant("quaternion-w-sign", "link/quaternion.py",
+           "cr * cp * cy + sr * sp * sy,", "cr * cp * cy - sr * sp * sy,", LINK),
+    Mutant("quaternion-pitch-sign", "link/quaternion.py",
+           "2 * (w * y - z * x)", "2 * (w * y + z * x)", LINK),
+    Mutant("quaternion-normalize-zero", "link/quaternion.py",
+           "if not math.isfinite(norm) or norm < 1e-9:", "if not math.isfinite(norm):", LINK),
+    Mutant("timesync-half-round-trip", "link/timesync.py",
+           "offset_s = (tc1 - (ts1 + rtt_ns / 2)) * _NS", "offset_s = (tc1 - (ts1 + rtt_ns)) * _NS", LINK),
+    Mutant("timesync-local-time-sign", "link/timesync.py",
+           "return None if self.offset_s is None else vehicle_time_s - self.offset_s",
+           "return None if self.offset_s is None else vehicle_time_s + self.offset_s", LINK),
+    Mutant("setpoint-finiteness", "link/setpoints.py",
+           "if not all(math.isfinite(v) for v in checked):", "if False:", LINK),
+    # --- autopilot/companion --------------------------------------------------------------------------
+    # runner.py is being split (issue 8): after the merge, point these two at the new module.
+    Mutant("mode-switch-refusal-ignored", "autopilot/companion/runner.py",
+           "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=True)",
+           "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=False)",
+           COMPANION),
+    Mutant("delay-compensation-age-zero", "autopilot/companion/runner.py",
+           "predict_measurements(self.meas[i:i + 1], acc[i:i + 1], c.measurement_age_s, self._predicted[i:i + 1])",
+           "predict_measurements(self.meas[i:i + 1], acc[i:i + 1], 0.0, self._predicted[i:i + 1])", COMPANION),
+    Mutant("lost-vehicle-never", "autopilot/companion/runner.py",
+           "if c.silence_s > self.options.lost_after_s and", "if c.silence_s > 1e9 * self.options.lost_after_s and",
+           COMPANION),
+    Mutant("rover-point-ahead-sign", "autopilot/companion/measurement.py",
+           "local[0] + ox + a * math.cos(yaw)", "local[0] + ox - a * math.cos(yaw)", COMPANION),
+    Mutant("rover-point-velocity-sign", "autopilot/companion/measurement.py",
+           "ve += self.point_offset_m * rates[2] * c", "ve -= self.point_offset_m * rates[2] * c", COMPANION),
+    Mutant("stop-path-overshoot", "autopilot/companion/paths.py",
+           "states[:, REF_POS:REF_POS + 3] + 0.5 * duration * states[:, REF_VEL:REF_VEL + 3]",
+           "states[:, REF_POS:REF_POS + 3] + duration * states[:, REF_VEL:REF_VEL + 3]", COMPANION_UNITS),
+)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    mutant: Mutant
+    status: str  # killed | timeout | survived | stale | error
+    seconds: float
+    detail: str = ""
+
+
+def copy_tree(dest: Path) -> Path:
+    """The working tree (without caches, outputs and .git) copied to ``dest/repo``."""
+    target = dest / "repo"
+    shutil.copytree(REPO, target, ignore=COPY_IGNORE, symlinks=True)
+    return target
+
+
+def run_pytest(copy: Path, tests: tuple[str, ...], timeout_s: float) -> tuple[int | None, str]:
+    """pytest's exit status on ``tests`` in ``copy`` (None on timeout) and its last output line."""
+    env = dict(os.environ, PYTHONPATH=str(copy), MAVFORMATION_CACHE=str(copy / ".nbcache"))
+    cmd = [sys.executable, "-m", "pytest", *tests, "-x", "-q", "-p", "no:cacheprovider"]
+    try:
+        proc = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True, timeout=timeout_s, check=False)
+    except subprocess.TimeoutExpired:
+        return None, f"no result after {timeout_s:g} s"
+    lines = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
+    return proc.returncode, lines[-1] if lines else ""
+
+
+def check_imports_from(copy: Path) -> None:
+    """Fail loudly if the copy's subprocesses would import the project from somewhere else."""
+    env = dict(os.environ, PYTHONPATH=str(copy), MAVFORMATION_CACHE=str(copy / ".nbcache"))
+    code = "import autopilot, link; print(autopilot.__file__); print(link.__file__)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=copy, env=env, capture_output=True, text=True, check=True)
+    for path in out.stdout.split():
+        if not Path(path).resolve().is_relative_to(copy.resolve()):
+            raise SystemExit(f"the copy imports {path}, not its own sources: check PYTHONPATH / the editable install")
+
+
+def snippet_count(copy: Path, mutant: Mutant) -> int:
+    path = copy / mutant.path
+    return path.read_text(encoding="utf-8").count(mutant.original) if path.exists() else 0
+
+
+def run_mutant(copy: Path, mutant: Mutant, timeout_s: float) -> Outcome:
+    start = time.monotonic()
+    count = snippet_count(copy, mutant)
+    if count != 1:
+        return Outcome(mutant, "stale", 0.0, f"snippet found {count} times in {mutant.path}")
+    path = copy / mutant.path
+    source = path.read_text(encoding="utf-8")
+    path.write_text(source.replace(mutant.original, mutant.replacement), encoding="utf-8")
+    try:
+        status, last = run_pytest(copy, mutant.tests, timeout_s)
+    finally:
+        path.write_text(source, encoding="utf-8")
+    seconds = time.monotonic() - start
+    if status is None:
+        return Outcome(mutant, "timeout", seconds, last)
+    if status == 0:
+        return Outcome(mutant, "survived", seconds, last)
+    if status in (1, 2):
+        return Outcome(mutant, "killed", seconds, last)
+    return Outcome(mutant, "error", seconds, f"pytest exit {status}: {last}")
+
+
+def select(names: list[str]) -> list[Mutant]:
+    if not names:
+        return list(MUTANTS)
+    by_name = {m.name: m for m in MUTANTS}
+    chosen = []
+    for name in names:
+        if name.isdigit() and 1 <= int(name) <= len(MUTANTS):
+            chosen.append(MUTANTS[int(name) - 1])
+        elif name in by_name:
+            chosen.append(by_name[name])
+        else:
+            raise SystemExit(f"unknown mutant {name!r} (see --list)")
+    return chosen
+
+
+def print_table(outcomes: list[Outcome]) -> None:
+    width = max(len(o.mutant.name) for o in outcomes)
+    print(f"{'mutant':<{width}}  {'status':<8}  {'time':>6}  file / detail")
+    for o in outcomes:
+        print(f"{o.mutant.name:<{width}}  {o.status:<8}  {o.seconds:5.1f}s  {o.mutant.path}: {o.detail}")
+    killed = sum(o.status in ("killed", "timeout") for o in outcomes)
+    judged = killed + sum(o.status == "survived" for o in outcomes)
+    others = len(outcomes) - judged
+    score = f"{killed}/{judged} = {killed / judged:.0%}" if judged else "n/a"
+    print(f"mutation score: {score} killed" + (f" ({others} stale or in error, not scored)" if others else ""))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("mutants", nargs="*", help="names or numbers (default: all)")
+    parser.add_argument("--list", action="store_true", help="list the mutants and exit")
+    parser.add_argument("--check", action="store_true", help="only check that every snippet applies")
+    parser.add_argument("--timeout", type=float, default=300.0, metavar="S", help="per mutant (default 300 s)")
+    parser.add_argument("--no-baseline", action="store_true", help="skip the clean run of the selected tests")
+    parser.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
+    args = parser.parse_args(argv)
+    chosen = select(args.mutants)
+    if args.list:
+        for i, m in enumerate(MUTANTS, 1):
+            print(f"{i:3d}  {m.name:<30} {m.path:<36} {' '.join(m.tests)}")
+        return 0
+    if args.check:
+        stale = [(m, snippet_count(REPO, m)) for m in chosen if snippet_count(REPO, m) != 1]
+        for m, count in stale:
+            print(f"stale: {m.name}: snippet found {count} times in {m.path}")
+        print(f"{len(chosen) - len(stale)}/{len(chosen)} snippets apply")
+        return 1 if stale else 0
+    workdir = Path(tempfile.mkdtemp(prefix="mutants-"))
+    try:
+        copy = copy_tree(workdir)
+        check_imports_from(copy)
+        print(f"copy: {copy}")
+        if not args.no_baseline:
+            tests = tuple(dict.fromkeys(t for m in chosen for t in m.tests))
+            status, last = run_pytest(copy, tests, args.timeout * 2)
+            print(f"baseline {' '.join(tests)}: {last}")
+            if status != 0:
+                print("the tests fail without any mutant: fix them first")
+                return 2
+        outcomes = []
+        for m in chosen:
+            outcomes.append(run_mutant(copy, m, args.timeout))
+            print(f"  {m.name}: {outcomes[-1].status}", flush=True)
+        print_table(outcomes)
+        return 0 if all(o.status in ("killed", "timeout") for o in outcomes) else 1
+    finally:
+        if args.keep:
+            print(f"kept {workdir}")
+        else:
+            shutil.rmtree(workdir, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
