@@ -213,27 +213,32 @@ class Mission:
         return done
 
 
+def _validate_vehicle(m: Mission, i: int, v: VehicleConfig, names: list[str], where: str) -> None:
+    """One [[vehicles]] table: its name, and a follower's leader and offset."""
+    key = f"{where}: vehicles[{i}]"
+    if not v.name or not v.name.replace("_", "").replace("-", "").isalnum():
+        raise MissionError(f"{key}.name: expected letters, digits, '-' or '_', got {v.name!r}")
+    if names.count(v.name) > 1:
+        raise MissionError(f"{key}.name: vehicle name {v.name!r} is used twice")
+    if v.follow is not None:
+        if v.follow not in names:
+            raise MissionError(f"{key}.follow: no vehicle named {v.follow!r} (vehicles: {', '.join(names)})")
+        if v.follow == v.name:
+            raise MissionError(f"{key}.follow: a vehicle cannot follow itself")
+        if v.offset_m is None:
+            raise MissionError(f"{key}.offset_m: follower {v.name!r} needs an offset (forward, right, down) in m")
+    elif v.offset_m is not None:
+        raise MissionError(f"{key}.offset_m: only a follower (with 'follow') takes an offset")
+    if v.type == "rover" and v.follow is None and m.inspection is None:
+        raise MissionError(f"{key}.follow: a rover must follow a leader (or drive an [[inspection.trenches]] path)")
+
+
 def _validate(m: Mission, where: str) -> None:
     names = [v.name for v in m.vehicles]
     if not m.vehicles:
         raise MissionError(f"{where}: vehicles: expected at least one [[vehicles]] table")
     for i, v in enumerate(m.vehicles):
-        key = f"{where}: vehicles[{i}]"
-        if not v.name or not v.name.replace("_", "").replace("-", "").isalnum():
-            raise MissionError(f"{key}.name: expected letters, digits, '-' or '_', got {v.name!r}")
-        if names.count(v.name) > 1:
-            raise MissionError(f"{key}.name: vehicle name {v.name!r} is used twice")
-        if v.follow is not None:
-            if v.follow not in names:
-                raise MissionError(f"{key}.follow: no vehicle named {v.follow!r} (vehicles: {', '.join(names)})")
-            if v.follow == v.name:
-                raise MissionError(f"{key}.follow: a vehicle cannot follow itself")
-            if v.offset_m is None:
-                raise MissionError(f"{key}.offset_m: follower {v.name!r} needs an offset (forward, right, down) in m")
-        elif v.offset_m is not None:
-            raise MissionError(f"{key}.offset_m: only a follower (with 'follow') takes an offset")
-        if v.type == "rover" and v.follow is None and m.inspection is None:
-            raise MissionError(f"{key}.follow: a rover must follow a leader (or drive an [[inspection.trenches]] path)")
+        _validate_vehicle(m, i, v, names, where)
     try:
         m.ordered_vehicles()
     except MissionError:

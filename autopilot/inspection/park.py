@@ -102,7 +102,8 @@ def _polygon(ne: np.ndarray, holes: list[np.ndarray], where: str) -> Polygon:
     return poly
 
 
-def _geojson_rows(path: Path, frame: LocalFrame) -> list[tuple[Polygon, str]]:
+def _read_geojson(path: Path) -> dict:
+    """The FeatureCollection at ``path``; ConfigError naming the file otherwise."""
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -113,23 +114,33 @@ def _geojson_rows(path: Path, frame: LocalFrame) -> list[tuple[Polygon, str]]:
         raise ConfigError(f"inspection.park.geojson: {path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
         raise ConfigError(f"inspection.park.geojson: {path}: expected a GeoJSON FeatureCollection")
+    return doc
+
+
+def _feature_rows(feature: object, frame: LocalFrame, where: str) -> list[tuple[Polygon, str]]:
+    """The (local polygon, label) rows of one Polygon or MultiPolygon feature."""
+    geom = feature.get("geometry") if isinstance(feature, dict) else None
+    kind = geom.get("type") if isinstance(geom, dict) else None
+    if kind not in ("Polygon", "MultiPolygon"):
+        raise ConfigError(f"{where}: expected a Polygon or MultiPolygon geometry, got {kind!r}")
+    parts = [geom["coordinates"]] if kind == "Polygon" else geom["coordinates"]
     rows = []
-    for i, feature in enumerate(doc["features"]):
-        where = f"inspection.park.geojson: {path}: features[{i}]"
-        geom = feature.get("geometry") if isinstance(feature, dict) else None
-        kind = geom.get("type") if isinstance(geom, dict) else None
-        if kind not in ("Polygon", "MultiPolygon"):
-            raise ConfigError(f"{where}: expected a Polygon or MultiPolygon geometry, got {kind!r}")
-        parts = [geom["coordinates"]] if kind == "Polygon" else geom["coordinates"]
-        for k, rings in enumerate(parts):
-            label = where if kind == "Polygon" else f"{where}.coordinates[{k}]"
-            try:
-                ne = [frame.latlon_to_ne([(p[1], p[0]) for p in ring]) for ring in rings]
-            except (TypeError, IndexError, ValueError):
-                raise ConfigError(f"{label}: expected rings of [lon, lat] positions") from None
-            if not ne:
-                raise ConfigError(f"{label}: empty polygon")
-            rows.append((_polygon(ne[0], ne[1:], label), label))
+    for k, rings in enumerate(parts):
+        label = where if kind == "Polygon" else f"{where}.coordinates[{k}]"
+        try:
+            ne = [frame.latlon_to_ne([(p[1], p[0]) for p in ring]) for ring in rings]
+        except (TypeError, IndexError, ValueError):
+            raise ConfigError(f"{label}: expected rings of [lon, lat] positions") from None
+        if not ne:
+            raise ConfigError(f"{label}: empty polygon")
+        rows.append((_polygon(ne[0], ne[1:], label), label))
+    return rows
+
+
+def _geojson_rows(path: Path, frame: LocalFrame) -> list[tuple[Polygon, str]]:
+    doc = _read_geojson(path)
+    rows = [row for i, feature in enumerate(doc["features"])
+            for row in _feature_rows(feature, frame, f"inspection.park.geojson: {path}: features[{i}]")]
     if not rows:
         raise ConfigError(f"inspection.park.geojson: {path}: no polygons")
     return rows
@@ -149,6 +160,34 @@ def _mean_direction(angles: list[float]) -> float:
     return (math.atan2(np.sin(doubled).mean(), np.cos(doubled).mean()) / 2.0) % math.pi
 
 
+def _drawn_rows(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> tuple[list[tuple[Polygon, str]], float]:
+    """Rows given as polygons or GeoJSON, and the park's direction; they must be parallel."""
+    if cfg.polygons:
+        rows = [(_polygon(frame.latlon_to_ne(p.latlon), [], f"inspection.park.polygons[{i}]"),
+                 f"inspection.park.polygons[{i}]") for i, p in enumerate(cfg.polygons)]
+    else:
+        rows = _geojson_rows(mission_dir / cfg.geojson, frame)
+    directions = [_row_direction(p) for p, _ in rows]
+    azimuth = _mean_direction(directions)
+    for (_, where), d in zip(rows, directions):
+        off = abs((d - azimuth + math.pi / 2) % math.pi - math.pi / 2)
+        if off > PARALLEL_TOLERANCE_RAD:
+            raise ConfigError(f"{where}: row is {math.degrees(off):.1f} deg off the park's direction "
+                              f"{math.degrees(azimuth):.1f} deg; rows must be parallel")
+    return rows, azimuth
+
+
+def _row_pitch(cfg: ParkConfig, rows: list[tuple[Polygon, str]], across: np.ndarray) -> float:
+    """The configured pitch of parametric rows, else the median spacing (one row: its width)."""
+    if cfg.row_pitch_m is not None and cfg.rows is not None:
+        return cfg.row_pitch_m
+    if len(rows) > 1:
+        offsets = np.array([np.asarray(p.centroid.coords[0]) @ across for p, _ in rows])
+        return float(np.median(np.diff(offsets)))
+    coords = np.asarray(rows[0][0].exterior.coords) @ across
+    return float(coords.max() - coords.min())
+
+
 def build_park(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> Park:
     """The park's rows, numbered across the park; raises ``ConfigError`` for a bad layout."""
     given = [k for k, present in (("rows", cfg.rows is not None), ("polygons", bool(cfg.polygons)),
@@ -156,33 +195,11 @@ def build_park(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> Park:
     if len(given) != 1:
         raise ConfigError("inspection.park: give exactly one of rows (parametric), polygons or geojson"
                           + (f", got {' and '.join(given)}" if given else ""))
-    if cfg.rows is not None:
-        rows, azimuth = _parametric_rows(cfg)
-    else:
-        if cfg.polygons:
-            rows = [(_polygon(frame.latlon_to_ne(p.latlon), [], f"inspection.park.polygons[{i}]"),
-                     f"inspection.park.polygons[{i}]") for i, p in enumerate(cfg.polygons)]
-        else:
-            rows = _geojson_rows(mission_dir / cfg.geojson, frame)
-        directions = [_row_direction(p) for p, _ in rows]
-        azimuth = _mean_direction(directions)
-        for (_, where), d in zip(rows, directions):
-            off = abs((d - azimuth + math.pi / 2) % math.pi - math.pi / 2)
-            if off > PARALLEL_TOLERANCE_RAD:
-                raise ConfigError(f"{where}: row is {math.degrees(off):.1f} deg off the park's direction "
-                                  f"{math.degrees(azimuth):.1f} deg; rows must be parallel")
+    rows, azimuth = _parametric_rows(cfg) if cfg.rows is not None else _drawn_rows(cfg, frame, mission_dir)
     across = np.array([-math.sin(azimuth), math.cos(azimuth)])
     rows.sort(key=lambda r: float(np.asarray(r[0].centroid.coords[0]) @ across))
     for (a, wa), (b, wb) in zip(rows, rows[1:]):
         if a.intersects(b):
             raise ConfigError(f"{wb}: overlaps {wa}")
-    offsets = np.array([np.asarray(p.centroid.coords[0]) @ across for p, _ in rows])
-    if cfg.row_pitch_m is not None and cfg.rows is not None:
-        pitch = cfg.row_pitch_m
-    elif len(rows) > 1:
-        pitch = float(np.median(np.diff(offsets)))
-    else:
-        coords = np.asarray(rows[0][0].exterior.coords) @ across
-        pitch = float(coords.max() - coords.min())
     return Park(rows=tuple(PanelRow(i + 1, p, w) for i, (p, w) in enumerate(rows)), azimuth_rad=azimuth,
-                pitch_m=pitch, panel_height_m=cfg.panel_height_m)
+                pitch_m=_row_pitch(cfg, rows, across), panel_height_m=cfg.panel_height_m)

@@ -99,20 +99,23 @@ def _read_plan(text: str, where: str) -> list[tuple[float, float, float]]:
     items = mission.get("items")
     if not isinstance(items, list):
         raise ConfigError(f"{where}: mission.items: expected a list")
-    points = []
-    for i, item in enumerate(items):
-        key = f"{where}: mission.items[{i}]"
-        if not isinstance(item, dict) or item.get("type") != "SimpleItem":
-            kind = item.get("complexItemType", item.get("type")) if isinstance(item, dict) else item
-            raise ConfigError(f"{key}: only SimpleItem waypoints are supported, got {kind!r} "
-                              "(convert surveys and corridors to waypoints in QGroundControl)")
-        params = item.get("params")
-        if not isinstance(params, list) or len(params) != 7:
-            raise ConfigError(f"{key}.params: expected 7 values")
-        if _is_path_point(item.get("command"), key):
-            lat, lon, alt = (_number(params[k], f"{key}.params[{k}]") for k in (4, 5, 6))
-            points.append(_amsl(item.get("frame"), lat, lon, alt, home_alt, key))
-    return points
+    points = (_plan_item_point(item, home_alt, f"{where}: mission.items[{i}]") for i, item in enumerate(items))
+    return [point for point in points if point is not None]
+
+
+def _plan_item_point(item: object, home_alt: float, key: str) -> tuple[float, float, float] | None:
+    """(lat, lon, alt AMSL) of one plan item that is a path point; None for other commands."""
+    if not isinstance(item, dict) or item.get("type") != "SimpleItem":
+        kind = item.get("complexItemType", item.get("type")) if isinstance(item, dict) else item
+        raise ConfigError(f"{key}: only SimpleItem waypoints are supported, got {kind!r} "
+                          "(convert surveys and corridors to waypoints in QGroundControl)")
+    params = item.get("params")
+    if not isinstance(params, list) or len(params) != 7:
+        raise ConfigError(f"{key}.params: expected 7 values")
+    if not _is_path_point(item.get("command"), key):
+        return None
+    lat, lon, alt = (_number(params[k], f"{key}.params[{k}]") for k in (4, 5, 6))
+    return _amsl(item.get("frame"), lat, lon, alt, home_alt, key)
 
 
 def _read_wpl(text: str, where: str) -> list[tuple[float, float, float]]:

@@ -238,6 +238,46 @@ def print_table(outcomes: list[Outcome]) -> None:
     print(f"mutation score: {score} killed" + (f" ({others} stale or in error, not scored)" if others else ""))
 
 
+def list_mutants() -> int:
+    for i, m in enumerate(MUTANTS, 1):
+        print(f"{i:3d}  {m.name:<30} {m.path:<36} {' '.join(m.tests)}")
+    return 0
+
+
+def check_snippets(chosen: list[Mutant]) -> int:
+    stale = [(m, snippet_count(REPO, m)) for m in chosen if snippet_count(REPO, m) != 1]
+    for m, count in stale:
+        print(f"stale: {m.name}: snippet found {count} times in {m.path}")
+    print(f"{len(chosen) - len(stale)}/{len(chosen)} snippets apply")
+    return 1 if stale else 0
+
+
+def run_all(chosen: list[Mutant], timeout_s: float, baseline: bool, keep: bool) -> int:
+    workdir = Path(tempfile.mkdtemp(prefix="mutants-"))
+    try:
+        copy = copy_tree(workdir)
+        check_imports_from(copy)
+        print(f"copy: {copy}")
+        if baseline:
+            tests = tuple(dict.fromkeys(t for m in chosen for t in m.tests))
+            status, last = run_pytest(copy, tests, timeout_s * 2)
+            print(f"baseline {' '.join(tests)}: {last}")
+            if status != 0:
+                print("the tests fail without any mutant: fix them first")
+                return 2
+        outcomes = []
+        for m in chosen:
+            outcomes.append(run_mutant(copy, m, timeout_s))
+            print(f"  {m.name}: {outcomes[-1].status}", flush=True)
+        print_table(outcomes)
+        return 0 if all(o.status in ("killed", "timeout") for o in outcomes) else 1
+    finally:
+        if keep:
+            print(f"kept {workdir}")
+        else:
+            shutil.rmtree(workdir, ignore_errors=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("mutants", nargs="*", help="names or numbers (default: all)")
@@ -249,38 +289,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     chosen = select(args.mutants)
     if args.list:
-        for i, m in enumerate(MUTANTS, 1):
-            print(f"{i:3d}  {m.name:<30} {m.path:<36} {' '.join(m.tests)}")
-        return 0
+        return list_mutants()
     if args.check:
-        stale = [(m, snippet_count(REPO, m)) for m in chosen if snippet_count(REPO, m) != 1]
-        for m, count in stale:
-            print(f"stale: {m.name}: snippet found {count} times in {m.path}")
-        print(f"{len(chosen) - len(stale)}/{len(chosen)} snippets apply")
-        return 1 if stale else 0
-    workdir = Path(tempfile.mkdtemp(prefix="mutants-"))
-    try:
-        copy = copy_tree(workdir)
-        check_imports_from(copy)
-        print(f"copy: {copy}")
-        if not args.no_baseline:
-            tests = tuple(dict.fromkeys(t for m in chosen for t in m.tests))
-            status, last = run_pytest(copy, tests, args.timeout * 2)
-            print(f"baseline {' '.join(tests)}: {last}")
-            if status != 0:
-                print("the tests fail without any mutant: fix them first")
-                return 2
-        outcomes = []
-        for m in chosen:
-            outcomes.append(run_mutant(copy, m, args.timeout))
-            print(f"  {m.name}: {outcomes[-1].status}", flush=True)
-        print_table(outcomes)
-        return 0 if all(o.status in ("killed", "timeout") for o in outcomes) else 1
-    finally:
-        if args.keep:
-            print(f"kept {workdir}")
-        else:
-            shutil.rmtree(workdir, ignore_errors=True)
+        return check_snippets(chosen)
+    return run_all(chosen, args.timeout, baseline=not args.no_baseline, keep=args.keep)
 
 
 if __name__ == "__main__":
