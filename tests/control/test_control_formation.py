@@ -92,7 +92,7 @@ def test_reference_velocity_and_acceleration_are_the_derivatives_of_the_referenc
 @pytest.mark.parametrize("yaw_rate, yaw_acc", [(0.0, 0.0), (0.4, -0.3)])
 def test_rigid_slot_is_the_governors_steady_state(yaw_rate, yaw_acc):
     """``rigid_slot`` (the one slot-geometry home) and (18) with ``d_r = d^d`` give the same slot."""
-    pos, vel, acc, yaw = leader_state(1.3, yaw_rate)
+    pos, _, acc, yaw = leader_state(1.3, yaw_rate)
     offset = np.array([-2.0, 1.5, 0.5])
     state = np.zeros(FORM_N)
     state[FORM_D_X], state[FORM_D_Y] = offset[0], offset[1]

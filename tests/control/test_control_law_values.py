@@ -10,15 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control import smc
-from autopilot.control.pid import (
-    PID_INT_LIMIT, PID_STATE_INT, PID_STATE_PREV_ERR, PID_XY_P, PID_XY_VEL_D, PID_XY_VEL_I, PID_XY_VEL_MAX,
-    PID_XY_VEL_P, PID_Z_P, PID_Z_VEL_D, PID_Z_VEL_I, PID_Z_VEL_MAX, PID_Z_VEL_P, pid_cascade,
-)
-from autopilot.control.ugv import (
-    UGV_K_U, UGV_K_W, UGV_K_X, UGV_K_Y, UGV_L_U, UGV_L_W, UGV_L_X, UGV_L_Y, UGV_POINT_OFFSET, UGV_SPEED_MAX,
-    UGV_STATE_N, UGV_STATE_PREV_UD, UGV_STATE_PREV_WD, UGV_STATE_PRIMED, UGV_THETA, UGV_YAW_RATE_MAX, ugv_control,
-)
+from autopilot.control import pid, smc, ugv
 
 
 def signed_power(x: float, p: float) -> float:
@@ -70,11 +62,11 @@ def test_implicit_super_twisting_term_is_the_backward_euler_root():
 # --- (b) the PID cascade's velocity integral -----------------------------------------------------
 
 def pid_gains() -> np.ndarray:
-    g = np.zeros(PID_INT_LIMIT + 1)
-    g[PID_XY_P], g[PID_Z_P] = 0.9, 1.1
-    g[PID_XY_VEL_P], g[PID_XY_VEL_I], g[PID_XY_VEL_D] = 1.8, 0.4, 0.0
-    g[PID_Z_VEL_P], g[PID_Z_VEL_I], g[PID_Z_VEL_D] = 4.0, 2.0, 0.0
-    g[PID_XY_VEL_MAX], g[PID_Z_VEL_MAX], g[PID_INT_LIMIT] = 12.0, 3.0, 100.0
+    g = np.zeros(pid.PID_INT_LIMIT + 1)
+    g[pid.PID_XY_P], g[pid.PID_Z_P] = 0.9, 1.1
+    g[pid.PID_XY_VEL_P], g[pid.PID_XY_VEL_I], g[pid.PID_XY_VEL_D] = 1.8, 0.4, 0.0
+    g[pid.PID_Z_VEL_P], g[pid.PID_Z_VEL_I], g[pid.PID_Z_VEL_D] = 4.0, 2.0, 0.0
+    g[pid.PID_XY_VEL_MAX], g[pid.PID_Z_VEL_MAX], g[pid.PID_INT_LIMIT] = 12.0, 3.0, 100.0
     return g
 
 
@@ -86,12 +78,12 @@ def test_pid_integral_grows_with_a_constant_error_and_enters_the_output():
     kp, ki = np.array([1.8, 1.8, 4.0]), np.array([0.4, 0.4, 2.0])
     state, out, dt = np.zeros((3, 2)), np.zeros(3), 0.01
     for step in range(50):
-        pid_cascade(pos, vel, ref_pos, np.zeros(3), np.zeros(3), state, g, dt, True, out)
+        pid.pid_cascade(pos, vel, ref_pos, np.zeros(3), np.zeros(3), state, g, dt, True, out)
         # out uses the integral before this step's update: step * err * dt
         np.testing.assert_allclose(out, kp * err + ki * step * err * dt, rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(state[:, PID_STATE_INT], (step + 1) * err * dt, rtol=1e-12)
-        np.testing.assert_allclose(state[:, PID_STATE_PREV_ERR], err, rtol=1e-12)
-    assert np.all(np.abs(ki * state[:, PID_STATE_INT]) > 0.04)  # the integral's share is not negligible
+        np.testing.assert_allclose(state[:, pid.PID_STATE_INT], (step + 1) * err * dt, rtol=1e-12)
+        np.testing.assert_allclose(state[:, pid.PID_STATE_PREV_ERR], err, rtol=1e-12)
+    assert np.all(np.abs(ki * state[:, pid.PID_STATE_INT]) > 0.04)  # the integral's share is not negligible
 
 
 # --- (c) the rover's kinematic controller (72) and dynamic compensation (74) ---------------------
@@ -99,16 +91,16 @@ def test_pid_integral_grows_with_a_constant_error_and_enters_the_output():
 def test_rover_compensation_is_the_papers_equation_with_a_large_coriolis_term():
     theta = np.array([0.3, 0.25, 0.8, 1.1, 0.4, 0.9])  # theta3 = 0.8: the Coriolis term matters
     params = np.zeros(9)
-    params[UGV_THETA:UGV_THETA + 6] = theta
-    params[UGV_POINT_OFFSET], params[UGV_SPEED_MAX], params[UGV_YAW_RATE_MAX] = 0.5, 100.0, 100.0
+    params[ugv.UGV_THETA:ugv.UGV_THETA + 6] = theta
+    params[ugv.UGV_POINT_OFFSET], params[ugv.UGV_SPEED_MAX], params[ugv.UGV_YAW_RATE_MAX] = 0.5, 100.0, 100.0
     gains = np.zeros(8)
-    gains[UGV_K_X], gains[UGV_K_Y], gains[UGV_L_X], gains[UGV_L_Y] = 0.8, 0.7, 1.5, 1.2
-    gains[UGV_K_U], gains[UGV_K_W], gains[UGV_L_U], gains[UGV_L_W] = 2.0, 1.6, 1.0, 1.3
+    gains[ugv.UGV_K_X], gains[ugv.UGV_K_Y], gains[ugv.UGV_L_X], gains[ugv.UGV_L_Y] = 0.8, 0.7, 1.5, 1.2
+    gains[ugv.UGV_K_U], gains[ugv.UGV_K_W], gains[ugv.UGV_L_U], gains[ugv.UGV_L_W] = 2.0, 1.6, 1.0, 1.3
     pos, heading, speed, yaw_rate = np.array([1.0, -2.0]), 0.4, 0.6, -0.9
     ref_pos, ref_vel, dt = np.array([1.8, -1.5]), np.array([0.5, 0.3]), 0.02
     prev_u, prev_w = 0.2, 0.1
-    state = np.zeros(UGV_STATE_N)
-    state[UGV_STATE_PREV_UD], state[UGV_STATE_PREV_WD], state[UGV_STATE_PRIMED] = prev_u, prev_w, 1.0
+    state = np.zeros(ugv.UGV_STATE_N)
+    state[ugv.UGV_STATE_PREV_UD], state[ugv.UGV_STATE_PREV_WD], state[ugv.UGV_STATE_PRIMED] = prev_u, prev_w, 1.0
 
     # (72): v_d = K^-1 (x_d' + L tanh(L^-1 K e)), K^-1 the inverse of (70)'s [[c, -a s], [s, a c]].
     a = 0.5
@@ -129,15 +121,15 @@ def test_rover_compensation_is_the_papers_equation_with_a_large_coriolis_term():
     assert abs(C @ v_d).min() > 0.05  # the Coriolis part is a sizeable share of both inputs
 
     out = np.zeros(2)
-    ugv_control(pos, heading, speed, yaw_rate, ref_pos, ref_vel, state, params, gains, dt, True, out)
+    ugv.ugv_control(pos, heading, speed, yaw_rate, ref_pos, ref_vel, state, params, gains, dt, True, out)
     np.testing.assert_allclose(out, expected, rtol=1e-12)
-    np.testing.assert_allclose([state[UGV_STATE_PREV_UD], state[UGV_STATE_PREV_WD]], v_d, rtol=1e-12)
+    np.testing.assert_allclose([state[ugv.UGV_STATE_PREV_UD], state[ugv.UGV_STATE_PREV_WD]], v_d, rtol=1e-12)
 
 
 def test_pid_velocity_corrections_are_clamped_to_the_velocity_limits():
-    """A far setpoint asks for at most PID_XY_VEL_MAX horizontally (direction kept) and PID_Z_VEL_MAX vertically."""
+    """A far setpoint asks for at most PID_XY_VEL_MAX horizontally (direction kept), PID_Z_VEL_MAX vertically."""
     g = pid_gains()
     ref_pos = np.array([30.0, 40.0, -10.0])  # P corrections 27, 36, -11 m/s: beyond 12 and 3 m/s
     state, out = np.zeros((3, 2)), np.zeros(3)
-    pid_cascade(np.zeros(3), np.zeros(3), ref_pos, np.zeros(3), np.zeros(3), state, g, 0.01, False, out)
+    pid.pid_cascade(np.zeros(3), np.zeros(3), ref_pos, np.zeros(3), np.zeros(3), state, g, 0.01, False, out)
     np.testing.assert_allclose(out, [1.8 * 12.0 * 0.6, 1.8 * 12.0 * 0.8, 4.0 * -3.0], rtol=1e-12)
