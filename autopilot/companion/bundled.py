@@ -158,7 +158,7 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
         base = free_port_block(len(specs))
         config = sitl_config(
             mission, clock=Lockstep() if lockstep else RealTime(speedup), faults=faults, disturbance=disturbance,
-            gains=mission.gain_set(gains or mission.fly.gains), tick_s=sitl_tick_s(rate_hz),
+            gains=mission.gain_set(mission.resolve_gains("fly", gains)), tick_s=sitl_tick_s(rate_hz),
             ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK))
         server = SitlServer(specs, config)
         clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)

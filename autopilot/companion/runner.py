@@ -63,7 +63,7 @@ class Companion(FlightScript, Policies, ControlTick):
         self.clock = clock
         self.options = options
         self.loop = FormationLoop.from_mission(mission, controller=options.controller,
-                                               gains=options.gains or mission.fly.gains, rate_hz=options.rate_hz)
+                                               gains=mission.resolve_gains("fly", options.gains), rate_hz=options.rate_hz)
         self.altitude_shift_m = raise_references(self.loop, mission)
         self.crafts = self._crafts(targets, origins, rover_point_reported)
         self._origins_known = origins is not None
