@@ -49,10 +49,11 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    from sitl.inprocess import simulate, warm_up
+    from autopilot.inprocess import simulate, warm_up
 
     from .errors import UserError
-    from .mission import CONTROLLERS, load_mission
+    from .control.registry import controller_names
+    from .mission import load_mission
 
     mission = load_mission(args.mission)
     try:
@@ -61,8 +62,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         raise UserError(f"--rates: expected comma-separated numbers, got {args.rates!r}") from None
     controllers = args.controllers.split(",")
     for c in controllers:
-        if c not in CONTROLLERS:
-            raise UserError(f"--controllers: unknown controller {c!r} (expected {', '.join(CONTROLLERS)})")
+        if c not in controller_names():
+            raise UserError(f"--controllers: unknown controller {c!r} (expected {', '.join(controller_names())})")
     console = Console()
     t0 = time.perf_counter()
     warm_up()

@@ -116,10 +116,20 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
     raise TypeError(f"unsupported field type {tp!r} at {where}")  # a bug in our schema, not user input
 
 
+def _check_choice(f: dataclasses.Field, value: Any, where: str) -> None:
+    """``choices`` metadata: the allowed values, or a function returning them (read at load time)."""
+    choices = f.metadata["choices"]
+    allowed = tuple(choices() if callable(choices) else choices)
+    if value not in allowed:
+        raise ConfigError(f"{where}: expected one of {', '.join(repr(c) for c in allowed)}, got {_show(value)}")
+
+
 def _check_range(f: dataclasses.Field, value: Any, where: str) -> None:
     meta = f.metadata
     if value is None:
         return
+    if "choices" in meta:
+        _check_choice(f, value, where)
     values = value if isinstance(value, tuple) else (value,)
     for v in values:
         if not isinstance(v, (int, float)) or isinstance(v, bool):

@@ -19,13 +19,12 @@ from typing import Any, Literal
 
 from .config import ConfigError, load_dataclass
 from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
+from .control.registry import controller_names
 from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
 from .inspection.planner import InspectionPlan, plan_inspection
 from .inspection.schema import InspectionConfig
 
-ControllerKind = Literal["ansts", "ast", "pid"]
 GainSetName = Literal["paper", "tuned"]
-CONTROLLERS: tuple[str, ...] = ("ansts", "ast", "pid")
 INSPECTION_HOLD_S = 2.0  # default duration of an inspection mission: its plan plus this
 
 
@@ -35,7 +34,7 @@ class MissionError(ConfigError):
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    kind: ControllerKind = "ansts"
+    kind: str = field(default="ansts", metadata={"choices": controller_names})  # a control.registry name
     gains: GainSetName = "paper"
     rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})
 

@@ -16,9 +16,16 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from .control.registry import get_controller
 from .metrics import VehicleTrace, offset_errors
 
-CONTROLLER_LABELS = {"ansts": "ANSTS-SMC", "ast": "AST-SMC", "pid": "PID cascade"}
+
+def controller_label(name: str) -> str:
+    """The registry's label of a controller (its name if it is not registered)."""
+    try:
+        return get_controller(name).label
+    except ValueError:
+        return name
 
 
 def _cm(x: float | None) -> str:
@@ -31,7 +38,7 @@ def table4(mission_name: str, results: dict[str, dict], report_at: tuple[float, 
     table = Table(title=f"{mission_name}: tracking error |e| [m]")
     table.add_column("Tracking error")
     for c in controllers:
-        table.add_column(CONTROLLER_LABELS.get(c, c), justify="right")
+        table.add_column(controller_label(c), justify="right")
     names = list(next(iter(results.values()))["vehicles"])
     for at in report_at:
         key = f"{at:.1f}"
@@ -63,7 +70,7 @@ def summary_table(results: dict[str, dict]) -> Table:
     table.add_column("vehicle")
     table.add_column("metric")
     for c in controllers:
-        table.add_column(CONTROLLER_LABELS.get(c, c), justify="right")
+        table.add_column(controller_label(c), justify="right")
     names = list(next(iter(results.values()))["vehicles"])
     for name in names:
         for k, (label, fmt) in enumerate(SUMMARY_ROWS):
@@ -115,7 +122,7 @@ def write_plots(out_dir: Path, mission_name: str, runs: dict[str, list[VehicleTr
         for tr in runs[c]:
             line, = ax.plot(tr.pos[:, 1], tr.pos[:, 0], lw=1.0, label=tr.name)
             ax.plot(tr.ref_pos[:, 1], tr.ref_pos[:, 0], "--", lw=0.8, color=line.get_color())
-        ax.set_title(f"{CONTROLLER_LABELS.get(c, c)}: XY (dashed: reference)")
+        ax.set_title(f"{controller_label(c)}: XY (dashed: reference)")
         ax.set_xlabel("east [m]")
         ax.set_ylabel("north [m]")
         ax.axis("equal")
@@ -130,7 +137,7 @@ def write_plots(out_dir: Path, mission_name: str, runs: dict[str, list[VehicleTr
                 line, = axes[k, 0].plot(tr.t, tr.pos[:, k], lw=1.0, label=tr.name)
                 axes[k, 0].plot(tr.t, tr.ref_pos[:, k], "--", lw=0.8, color=line.get_color())
             axes[k, 0].set_ylabel(f"{axis} [m]")
-        axes[0, 0].set_title(f"{CONTROLLER_LABELS.get(c, c)}: tracking (dashed: reference)")
+        axes[0, 0].set_title(f"{controller_label(c)}: tracking (dashed: reference)")
         axes[0, 0].legend(fontsize=7)
         axes[2, 0].set_xlabel("t [s]")
         written.append(_save(plt, fig, out_dir / f"tracking_{c}.png"))
@@ -141,7 +148,7 @@ def write_plots(out_dir: Path, mission_name: str, runs: dict[str, list[VehicleTr
             ax.semilogy(tr.t, np.maximum(tr.error_xy, 1e-6), lw=0.9, label=tr.name)
         ax.axvline(onset_s, color="k", lw=0.6, ls=":")
         ax.set_ylabel("|e_xy| [m]")
-        ax.set_title(CONTROLLER_LABELS.get(c, c))
+        ax.set_title(controller_label(c))
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel("t [s]")
     written.append(_save(plt, fig, out_dir / "errors.png"))
@@ -160,7 +167,7 @@ def write_plots(out_dir: Path, mission_name: str, runs: dict[str, list[VehicleTr
                                 label=f"D̂ + v {tr.name}")
                 tr0 = next(tr for tr in runs[c] if "disturbance" in tr.extra)
                 ax.plot(tr0.t, -tr0.extra["disturbance"][:, k], "k--", lw=0.8, label="-disturbance")
-                ax.set_title(f"{CONTROLLER_LABELS.get(c, c)}: adaptive estimate, {axis}")
+                ax.set_title(f"{controller_label(c)}: adaptive estimate, {axis}")
                 ax.legend(fontsize=7)
         written.append(_save(plt, fig, out_dir / "adaptive_estimates.png"))
     # Commanded attitude (Figs. 15-16).

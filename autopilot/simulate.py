@@ -1,6 +1,6 @@
 """`formation simulate`: plant and controllers in one process, no MAVLink.
 
-Runs the mission once per requested controller with the in-process kernel (sitl.inprocess),
+Runs the mission once per requested controller with the in-process kernel (autopilot.inprocess),
 turns each run into ``VehicleTrace`` objects, prints the Table-4-style report and writes
 metrics.json and the plots.
 """
@@ -14,14 +14,15 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from autopilot.control import loop as C
+from autopilot.control.registry import controller_names, get_controller
+from autopilot.inprocess import SimResult, simulate
 from sitl import kernel as K
-from sitl.inprocess import SimResult, simulate
 
 from .errors import UserError
 from .inspection.coverage import CoverageReport, track_coverage
 from .inspection.maps import write_coverage_map
 from .metrics import VehicleTrace, controller_metrics
-from .mission import CONTROLLERS, Mission, load_mission
+from .mission import Mission, load_mission
 from .report import print_report, write_metrics, write_plots
 
 
@@ -36,7 +37,7 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
         }
         if result.kinds[i] == "quad":
             extra["disturbance"] = lg[:, K.L_DIST:K.L_DIST + 2]
-            if result.controller != "pid":
+            if get_controller(result.controller).has_estimate:
                 extra["d_hat"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2]
                 extra["compensation"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2] + lg[:, K.L_ST_V:K.L_ST_V + 2]
         traces.append(VehicleTrace(
@@ -80,7 +81,7 @@ def coverage_reports(mission: Mission, runs: dict[str, list[VehicleTrace]]) -> d
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
-    p.add_argument("--controller", choices=[*CONTROLLERS, "all"], help="default: the mission's")
+    p.add_argument("--controller", choices=[*controller_names(), "all"], help="default: the mission's")
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
     p.add_argument("--rate", type=float, metavar="HZ", help="companion loop rate, 1..1000 Hz (default 1000)")
     p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="link delay of state and setpoints")
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--rate: expected a rate in 1..1000 Hz, got {args.rate:g}")
     if not 0.0 <= args.delay_ms <= 1000.0:
         raise UserError(f"--delay-ms: expected 0..1000 ms, got {args.delay_ms:g}")
-    controllers = list(CONTROLLERS) if args.controller == "all" else [args.controller or mission.controller.kind]
+    controllers = list(controller_names()) if args.controller == "all" else [args.controller or mission.controller.kind]
     rate = args.rate if args.rate is not None else 1000.0
     results, runs, raw = run_simulation(mission, controllers, gains=args.gains, rate_hz=rate, delay_ms=args.delay_ms,
                                         seed=args.seed, console=console, show_progress=console.is_terminal,

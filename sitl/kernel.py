@@ -5,8 +5,8 @@ physics step: the quadrotors' onboard attitude SMC runs on their true state with
 attitude/thrust setpoint, the mixer saturates, RK4 integrates; rovers integrate (70)-(71) with
 their (delayed) reference inputs.  Every ``ctrl_every`` steps the companion's loops run on the
 (delayed) measured state (``autopilot.control.loop.companion_step``, the same code the MAVLink
-companion runs).  Setpoints are held (zero-order hold) and
-delivered ``delay_steps`` later; measurements are ``delay_steps`` old.  Vehicles are ordered so a
+companion runs; the position controller's step is passed in, see ``autopilot.control.registry``).
+Setpoints are held (zero-order hold) and delivered ``delay_steps`` later; measurements are ``delay_steps`` old.  Vehicles are ordered so a
 leader's index is below its followers'.
 
 Everything lives in preallocated arrays (``KernelArrays``); the kernel allocates nothing per step.
@@ -14,17 +14,18 @@ Everything lives in preallocated arrays (``KernelArrays``); the kernel allocates
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from autopilot.control._jit import jit
 from autopilot.control.attitude import attitude_smc
-from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
+from autopilot.control.formation import REF_ACC, REF_POS, REF_VEL
 from autopilot.control.loop import (
-    KIND_QUAD, M_EUL, M_N, M_POS, M_RATE, M_SPEED, M_VEL, MET_N, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED,
+    KIND_QUAD, M_EUL, M_N, M_POS, M_RATE, M_SPEED, M_VEL, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED,
     SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step, predict_measurements,
 )
 from autopilot.control.params import QUAD_ROTOR_MAX
-from autopilot.control.smc import STATE_D_HAT, STATE_V
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
 from .physics import (
@@ -76,15 +77,62 @@ def _measure(kind, kidx, quad_x, rover_x, rover_params, out):
         out[M_SPEED] = x[R_SPEED]
 
 
+class KernelTiming(NamedTuple):
+    dt: float  # physics step, s
+    ctrl_every: int  # physics steps per companion loop step
+    delay_steps: int  # link delay of measurements and setpoints
+    log_every: int  # physics steps per log row
+    predict_horizon: float  # delay compensation horizon, s (0: none)
+
+
+class PlantArrays(NamedTuple):
+    """True states, plant models, disturbances and the onboard loops' arrays."""
+
+    quad_x: np.ndarray
+    quad_plant: np.ndarray
+    quad_dist: np.ndarray  # (n_quads, n_steps, 3)
+    quad_ground: np.ndarray
+    att_gains: np.ndarray
+    att_state: np.ndarray
+    rover_x: np.ndarray
+    rover_plant: np.ndarray
+    rover_dist: np.ndarray
+    act: np.ndarray
+    work: np.ndarray
+
+
+class LinkArrays(NamedTuple):
+    """Delay lines, the log and scratch rows (``KernelArrays``)."""
+
+    meas_hist: np.ndarray
+    predicted: np.ndarray
+    sp_hist: np.ndarray
+    log: np.ndarray
+    log_index: np.ndarray  # controller state entries logged as D_hat x, y and v x, y (-1: 0)
+    scratch: np.ndarray
+
+
 @jit
-def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_horizon,
-              kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
-              quad_x, quad_plant, quad_nominal, quad_dist, quad_ground, att_gains, att_state,
-              pos_gains, pos_state, pid_gains, pid_state, limits,
-              rover_x, rover_params, rover_plant, rover_gains, rover_state, rover_dist,
-              form_offset, form_gains, form_state,
-              meas_hist, predicted, sp_hist, sp_now, cur_ref, cmd_acc, metrics, log, act, work, scratch):
-    """Advance the scenario from physics step ``step0`` by ``n_steps`` (see module docstring)."""
+def _state_entry(row, j):
+    """``row[j]``, or 0 for ``j < 0`` (a controller without that entry)."""
+    return row[j] if j >= 0 else 0.0
+
+
+@jit
+def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
+    """Advance the scenario from physics step ``step0`` by ``n_steps`` (see module docstring).
+
+    ``position_step``: the quads' controller step; ``loops``: the companion's
+    ``autopilot.control.loop.CompanionLoops``; ``plant``: ``PlantArrays``; ``link``: ``LinkArrays``.
+    """
+    dt, ctrl_every, delay_steps, log_every, predict_horizon = timing
+    kind, kidx = loops.fleet.kind, loops.fleet.kidx
+    quad_nominal, ctrl_state, rover_params = loops.quads.nominal, loops.quads.state, loops.rovers.params
+    cur_ref, cmd_acc, sp_now = loops.out.cur_ref, loops.out.cmd_acc, loops.out.sp
+    quad_x, quad_plant, quad_dist, quad_ground = plant.quad_x, plant.quad_plant, plant.quad_dist, plant.quad_ground
+    att_gains, att_state, act, work = plant.att_gains, plant.att_state, plant.act, plant.work
+    rover_x, rover_plant, rover_dist = plant.rover_x, plant.rover_plant, plant.rover_dist
+    meas_hist, predicted, sp_hist, log, log_index, scratch = link
     n_v = kind.shape[0]
     hist_len = meas_hist.shape[1]
     zero3 = scratch[0, 0:3]
@@ -108,10 +156,7 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_ho
                 meas = predicted
             else:
                 meas = meas_hist[:, old]
-            companion_step(step // ctrl_every, ctrl_every * dt, kind, kidx, leader, ctrl_kind, traj_index, traj_tables,
-                           meas, quad_nominal, pos_gains, pos_state, pid_gains, pid_state, limits,
-                           rover_params, rover_gains, rover_state, form_offset, form_gains, form_state,
-                           cur_ref, cmd_acc, sp_now, metrics, scratch[5:7, 0:3])
+            companion_step(step // ctrl_every, ctrl_every * dt, position_step, loops, meas)
         # 3. setpoints enter the link (zero-order hold) and leave it delay_steps later
         for v in range(n_v):
             for i in range(SP_N):
@@ -157,16 +202,16 @@ def run_chunk(step0, n_steps, dt, ctrl_every, delay_steps, log_every, predict_ho
                         lg[L_SP + i] = sp_now[v, i]
                     if kind[v] == KIND_QUAD:
                         q = kidx[v]
-                        lg[L_D_HAT + 0] = pos_state[q, 0, STATE_D_HAT]
-                        lg[L_D_HAT + 1] = pos_state[q, 1, STATE_D_HAT]
-                        lg[L_ST_V + 0] = pos_state[q, 0, STATE_V]
-                        lg[L_ST_V + 1] = pos_state[q, 1, STATE_V]
+                        lg[L_D_HAT + 0] = _state_entry(ctrl_state[q], log_index[0])
+                        lg[L_D_HAT + 1] = _state_entry(ctrl_state[q], log_index[1])
+                        lg[L_ST_V + 0] = _state_entry(ctrl_state[q], log_index[2])
+                        lg[L_ST_V + 1] = _state_entry(ctrl_state[q], log_index[3])
                         lg[L_DIST + 0] = quad_dist[q, min(step, quad_dist.shape[1] - 1), 0]
                         lg[L_DIST + 1] = quad_dist[q, min(step, quad_dist.shape[1] - 1), 1]
 
 
 class KernelArrays:
-    """Preallocated arrays of one scenario, built by ``sitl.inprocess``."""
+    """Preallocated arrays of one scenario, built by ``autopilot.inprocess``."""
 
     def __init__(self, n_quads: int, n_rovers: int, n_vehicles: int, hist_len: int, n_log: int):
         self.quad_x = np.zeros((n_quads, Q_N))
@@ -174,10 +219,6 @@ class KernelArrays:
         self.meas_hist = np.zeros((n_vehicles, hist_len, M_N))
         self.predicted = np.zeros((n_vehicles, M_N))
         self.sp_hist = np.zeros((n_vehicles, hist_len, SP_N))
-        self.sp_now = np.zeros((n_vehicles, SP_N))
-        self.cur_ref = np.zeros((n_vehicles, REF_N))
-        self.cmd_acc = np.zeros((n_vehicles, 3))
-        self.metrics = np.zeros((n_vehicles, MET_N))
         self.log = np.zeros((n_log, n_vehicles, L_N))
         self.act = np.zeros((max(n_quads, 1), ACT_N))
         self.work = np.zeros((5, max(Q_N, R_N)))

@@ -28,7 +28,8 @@ from autopilot.errors import UserError
 from autopilot.inspection.coverage import CoverageReport, track_coverage
 from autopilot.inspection.maps import write_coverage_map
 from autopilot.metrics import controller_metrics
-from autopilot.mission import CONTROLLERS, Mission, load_mission
+from autopilot.control.registry import controller_names
+from autopilot.mission import Mission, load_mission
 from autopilot.report import print_report, write_metrics, write_plots
 
 from .clock import Clock, RealTimeClock
@@ -44,7 +45,7 @@ MAX_SPEEDUP = 20.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
-    p.add_argument("--controller", choices=CONTROLLERS, help="default: the mission's")
+    p.add_argument("--controller", choices=controller_names(), help="default: the mission's")
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
     p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="loop rate, 20..250 Hz (default 100)")
     p.add_argument("--connect", action="append", default=[], metavar="NAME=URL",

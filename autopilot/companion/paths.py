@@ -10,7 +10,6 @@ last reference state to rest.  ``own_path_loop`` runs such per-vehicle paths thr
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -154,5 +153,5 @@ def own_path_loop(loop: FormationLoop, tables: np.ndarray) -> FormationLoop:
     """``loop`` with every vehicle flying its own path ``tables[i]``: same gains, controller states,
     setpoints and current references (the arrays are shared, so switching loops is seamless)."""
     n = len(loop.vehicles)
-    return dataclasses.replace(loop, leader=np.full(n, -1, dtype=np.int64), traj_index=np.arange(n, dtype=np.int64),
-                               traj_tables=tables)
+    return loop.with_fleet(leader=np.full(n, -1, dtype=np.int64), traj_index=np.arange(n, dtype=np.int64),
+                           traj_tables=tables)

@@ -17,7 +17,6 @@ import numpy as np
 
 from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
 from autopilot.control.loop import KIND_QUAD, MET_THRUST_TV, MET_TILT_TV, SP_N, SP_PITCH, SP_ROLL, SP_THRUST
-from autopilot.control.smc import STATE_D_HAT, STATE_V
 from autopilot.formation_loop import FormationLoop
 from autopilot.metrics import VehicleTrace
 from link import MAVLinkMessage, Subscription, Vehicle
@@ -103,9 +102,12 @@ class FlightRecorder:
         self.tick_t[k] = mission_t
         self.ref[k] = loop.cur_ref
         self.sp[k] = loop.sp
-        for i, q in self._quad_index.items():
-            self.d_hat[k, i] = loop.pos_state[q, :2, STATE_D_HAT]
-            self.st_v[k, i] = loop.pos_state[q, :2, STATE_V]
+        controller, state = loop.position, loop.loops.quads.state
+        if controller.has_estimate:
+            for i, q in self._quad_index.items():
+                self.d_hat[k, i] = state[q, list(controller.d_hat_index)]
+                if controller.integral_index[0] >= 0:
+                    self.st_v[k, i] = state[q, list(controller.integral_index)]
         self.ticks = k + 1
 
     def traces(self, offsets: list[float | None], disturbance: Disturbance | None) -> list[VehicleTrace]:
@@ -130,7 +132,7 @@ class FlightRecorder:
                 ref_pos[:, 2] = pos[:, 2]  # a rover has no altitude reference
             if is_quad and true_dist is not None:  # the estimates only plot against the true disturbance
                 extra["disturbance"] = true_dist
-                if loop.controller != "pid":
+                if loop.position.has_estimate:
                     extra["d_hat"] = self.d_hat[k, i]
                     extra["compensation"] = self.d_hat[k, i] + self.st_v[k, i]
             traces.append(VehicleTrace(

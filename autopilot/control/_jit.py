@@ -9,12 +9,18 @@ numba's on-disk cache is keyed by the file of each function only, so a change in
 cached kernel inlined would go unnoticed.  The cache therefore lives in a directory named by a
 hash of every source file of the folders that hold jitted code (``JIT_SOURCE_DIRS``), under
 ``$MAVFORMATION_CACHE`` or ``~/.cache/mavformation``.
+
+``jit_signature(sig)`` compiles a function eagerly for one explicit signature and wraps it as a
+numba first-class function (``FunctionType(sig)``): a jitted kernel that takes it as an argument
+compiles once for every function of that signature and stays in the on-disk cache across
+processes (a plain dispatcher argument would make the kernel miss the cache in every process).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import warnings
 from pathlib import Path
 
 ENABLED = os.environ.get("MAVFORMATION_NO_JIT", "") in ("", "0")
@@ -46,7 +52,50 @@ if ENABLED:
         """Compile ``fn`` in nopython mode, cached on disk (see the module docstring)."""
         return _numba.njit(cache=True, nogil=True, error_model="numpy")(fn)
 
+    from numba.core.errors import NumbaExperimentalFeatureWarning
+    from numba.core.types.function_type import WrapperAddressProtocol
+    from numba.experimental.function_type import _get_wrapper_address
+
+    warnings.filterwarnings("ignore", message="First-class function type feature is experimental",
+                            category=NumbaExperimentalFeatureWarning)
+
+    class FirstClassFunction(WrapperAddressProtocol):
+        """A compiled function that numba types as ``FunctionType(signature)``; callable from Python."""
+
+        def __init__(self, dispatcher, signature) -> None:
+            self.dispatcher = dispatcher
+            self._signature = signature
+            self._address: int | None = None
+            self.__name__ = dispatcher.__name__
+            self.__doc__ = dispatcher.__doc__
+
+        def __wrapper_address__(self) -> int:
+            if self._address is None:
+                self._address = _get_wrapper_address(self.dispatcher, self._signature)
+            return self._address
+
+        def signature(self):
+            return self._signature
+
+        def __call__(self, *args):
+            return self.dispatcher(*args)
+
+        def __deepcopy__(self, memo) -> "FirstClassFunction":
+            return self  # compiled code is immutable
+
+    def jit_signature(signature):
+        """Decorator: compile for ``signature`` only (cached on disk) as a first-class function."""
+
+        def wrap(fn):
+            return FirstClassFunction(_numba.njit(signature, cache=True, nogil=True, error_model="numpy")(fn),
+                                      signature)
+
+        return wrap
+
 else:
 
     def jit(fn):
         return fn
+
+    def jit_signature(signature):
+        return jit

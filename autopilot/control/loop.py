@@ -2,8 +2,9 @@
 
 ``companion_step`` takes the measured state of all vehicles (one ``M_*`` row each) and produces
 their setpoints (one ``SP_*`` row each): leaders read their reference table, followers run the
-formation governor on their leader's measured state, quadrotors run the position SMC (ANSTS or
-AST, by their gains) or the PID cascade and the attitude/thrust extraction, rovers run (72)+(74).
+formation governor on their leader's measured state, quadrotors run the mission's position
+controller (a ``registry.PositionController`` step, passed in) and the attitude/thrust extraction
+(48)-(54), rovers run (72)+(74).  The arrays come in a few named bundles (``CompanionLoops``).
 Vehicles are ordered so that a leader's index is below its followers'.  The in-process kernel
 (sitl/kernel.py) and the MAVLink companion (autopilot/companion) call this same function, so what
 `simulate` predicts is what `fly` commands.
@@ -11,17 +12,17 @@ Vehicles are ordered so that a leader's index is below its followers'.  The in-p
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
+import numpy as np
+
 from ._jit import jit
 from .formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, formation_reference
-from .pid import pid_cascade
-from .position import position_smc, thrust_attitude
+from .position import thrust_attitude
 from .ugv import ugv_control
 
 KIND_QUAD = 0
 KIND_ROVER = 1
-
-CTRL_SMC = 0
-CTRL_PID = 1
 
 # Measured state of one vehicle (what crosses the link from the vehicle).
 M_POS = 0  # NED position, 3 entries
@@ -47,59 +48,124 @@ MET_TILT_TV = 1
 MET_N = 2
 
 
+class Fleet(NamedTuple):
+    """Vehicle order and roles; leaders fly their own reference table."""
+
+    kind: np.ndarray  # (n,) KIND_*
+    kidx: np.ndarray  # (n,) index among the quads or among the rovers
+    leader: np.ndarray  # (n,) index of the vehicle followed, -1: flies its own table
+    traj_index: np.ndarray  # (n,) row of traj_tables a leader flies
+    traj_tables: np.ndarray  # (n_own, n_ticks, REF_N) references sampled at the loop rate
+
+
+class QuadLoops(NamedTuple):
+    """Position controller (a ``registry.PositionController``'s rows) and (48)-(54) of every quad."""
+
+    nominal: np.ndarray  # (n_quads, QUAD_N) nominal model
+    gains: np.ndarray  # (n_quads, G) the controller's gains rows
+    state: np.ndarray  # (n_quads, S) the controller's state rows
+    limits: np.ndarray  # (n_quads, LIM_N)
+
+
+class RoverLoops(NamedTuple):
+    """(72) + (74) of every rover."""
+
+    params: np.ndarray  # (n_rovers, UGV_N)
+    gains: np.ndarray
+    state: np.ndarray
+
+
+class Governors(NamedTuple):
+    """Formation SMC (55)-(58) of every follower."""
+
+    offset: np.ndarray  # (n, 3) slot in the leader's frame
+    gains: np.ndarray  # (n, 3, 3)
+    state: np.ndarray  # (n, FORM_N)
+
+
+class LoopOutputs(NamedTuple):
+    """What a loop step writes, and its scratch rows."""
+
+    cur_ref: np.ndarray  # (n, REF_N) the references of the last step
+    cmd_acc: np.ndarray  # (n, 3) the accelerations commanded (delay compensation)
+    sp: np.ndarray  # (n, SP_N) in: the previous setpoints (variation metrics); out: the new ones
+    variation: np.ndarray  # (n, MET_N) accumulated command variation
+    acc: np.ndarray  # (3,) scratch
+    attitude: np.ndarray  # (3,) scratch
+    meas_row: np.ndarray  # (M_N,) scratch: a C-contiguous copy of one measured state
+
+
+class CompanionLoops(NamedTuple):
+    """Everything ``companion_step`` reads and writes (built by ``autopilot.formation_loop``)."""
+
+    fleet: Fleet
+    quads: QuadLoops
+    rovers: RoverLoops
+    governors: Governors
+    out: LoopOutputs
+
+
 @jit
-def companion_step(k_ctrl, dt_ctrl, kind, kidx, leader, ctrl_kind, traj_index, traj_tables, meas,
-                   quad_nominal, pos_gains, pos_state, pid_gains, pid_state, limits,
-                   rover_params, rover_gains, rover_state, form_offset, form_gains, form_state,
-                   cur_ref, cmd_acc, sp_now, variation, scratch):
+def _reference(k_ctrl, dt_ctrl, v, fleet, governors, meas, cur_ref):
+    """Reference of vehicle ``v``: its table row at tick ``k_ctrl`` or its slot behind its leader."""
+    ref = cur_ref[v]
+    lead = fleet.leader[v]
+    if lead < 0:
+        table = fleet.traj_tables[fleet.traj_index[v]]
+        row = min(max(k_ctrl, 0), table.shape[0] - 1)
+        for i in range(REF_N):
+            ref[i] = table[row, i]
+    else:
+        lm = meas[lead]
+        formation_reference(
+            lm[M_POS:M_POS + 3], lm[M_VEL:M_VEL + 3], cur_ref[lead, REF_ACC:REF_ACC + 3], lm[M_EUL + 2],
+            lm[M_RATE + 2], cur_ref[lead, REF_YAW_ACC], governors.offset[v], governors.state[v], governors.gains[v],
+            dt_ctrl, True, ref,
+        )
+
+
+@jit
+def companion_step(k_ctrl, dt_ctrl, position_step, loops, meas):
     """Loop step ``k_ctrl`` (time ``k_ctrl * dt_ctrl``); updates references, states and setpoints.
 
-    ``meas``: (n_vehicles, M_N); ``cur_ref``: (n_vehicles, REF_N) out; ``sp_now``: (n_vehicles, SP_N)
-    in (previous setpoints, for the variation metrics) and out; ``scratch``: (2, 3).
+    ``position_step``: the quads' controller (``registry.PositionController.step``); ``loops``: a
+    ``CompanionLoops``; ``meas``: (n_vehicles, M_N) measured states.
     """
-    acc = scratch[0]
-    att_out = scratch[1]
-    for v in range(kind.shape[0]):
+    fleet = loops.fleet
+    quads = loops.quads
+    rovers = loops.rovers
+    out = loops.out
+    acc = out.acc
+    att_out = out.attitude
+    m_row = out.meas_row
+    for v in range(fleet.kind.shape[0]):
+        _reference(k_ctrl, dt_ctrl, v, fleet, loops.governors, meas, out.cur_ref)
         m = meas[v]
-        ref = cur_ref[v]
-        if leader[v] < 0:
-            table = traj_tables[traj_index[v]]
-            row = min(max(k_ctrl, 0), table.shape[0] - 1)
-            for i in range(REF_N):
-                ref[i] = table[row, i]
-        else:
-            lm = meas[leader[v]]
-            formation_reference(
-                lm[M_POS:M_POS + 3], lm[M_VEL:M_VEL + 3], cur_ref[leader[v], REF_ACC:REF_ACC + 3], lm[M_EUL + 2],
-                lm[M_RATE + 2], cur_ref[leader[v], REF_YAW_ACC], form_offset[v], form_state[v], form_gains[v],
-                dt_ctrl, True, ref,
-            )
-        sp = sp_now[v]
-        if kind[v] == KIND_QUAD:
-            q = kidx[v]
-            if ctrl_kind[v] == CTRL_PID:
-                pid_cascade(m[M_POS:M_POS + 3], m[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
-                            ref[REF_ACC:REF_ACC + 3], pid_state[q], pid_gains[q], dt_ctrl, True, acc)
-            else:
-                position_smc(m[M_POS:M_POS + 3], m[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
-                             ref[REF_ACC:REF_ACC + 3], pos_state[q], pos_gains[q], dt_ctrl, True, acc)
+        ref = out.cur_ref[v]
+        sp = out.sp[v]
+        if fleet.kind[v] == KIND_QUAD:
+            q = fleet.kidx[v]
+            for i in range(M_N):
+                m_row[i] = m[i]
+            position_step(m_row, ref, quads.state[q], quads.gains[q], dt_ctrl, True, acc)
             for i in range(3):
-                cmd_acc[v, i] = acc[i]
-            u1 = thrust_attitude(acc, m[M_EUL + 2], quad_nominal[q], limits[q], att_out)
+                out.cmd_acc[v, i] = acc[i]
+            u1 = thrust_attitude(acc, m[M_EUL + 2], quads.nominal[q], quads.limits[q], att_out)
             if k_ctrl > 0:
-                variation[v, MET_THRUST_TV] += abs(u1 - sp[SP_U1])
-                variation[v, MET_TILT_TV] += abs(att_out[0] - sp[SP_ROLL]) + abs(att_out[1] - sp[SP_PITCH])
+                out.variation[v, MET_THRUST_TV] += abs(u1 - sp[SP_U1])
+                out.variation[v, MET_TILT_TV] += abs(att_out[0] - sp[SP_ROLL]) + abs(att_out[1] - sp[SP_PITCH])
             sp[SP_ROLL] = att_out[0]
             sp[SP_PITCH] = att_out[1]
             sp[SP_YAW] = ref[REF_YAW]
             sp[SP_THRUST] = att_out[2]
             sp[SP_U1] = u1
         else:
-            r = kidx[v]
+            r = fleet.kidx[v]
             ugv_control(m[M_POS:M_POS + 2], m[M_EUL + 2], m[M_SPEED], m[M_RATE + 2], ref[REF_POS:REF_POS + 2],
-                        ref[REF_VEL:REF_VEL + 2], rover_state[r], rover_params[r], rover_gains[r], dt_ctrl, True, acc)
+                        ref[REF_VEL:REF_VEL + 2], rovers.state[r], rovers.params[r], rovers.gains[r], dt_ctrl, True,
+                        acc)
             for i in range(3):
-                cmd_acc[v, i] = 0.0
+                out.cmd_acc[v, i] = 0.0
             sp[SP_ROVER_SPEED] = acc[0]
             sp[SP_ROVER_YAW_RATE] = acc[1]
 

@@ -12,7 +12,7 @@ import pytest
 from autopilot.metrics import controller_metrics
 from autopilot.mission import load_mission
 from autopilot.simulate import traces_from_result
-from sitl.inprocess import simulate
+from autopilot.inprocess import simulate
 
 MISSION = load_mission(Path(__file__).resolve().parents[2] / "missions" / "paper-spiral.toml")
 QUADS = ("leader", "f1", "f2")

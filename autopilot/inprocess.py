@@ -15,16 +15,16 @@ from typing import Callable
 
 import numpy as np
 
-from autopilot.control import loop as C
-from autopilot.control.formation import REF_VEL
-from autopilot.control.params import QuadParams
-from autopilot.control.smc import STATE_N
-from autopilot.control.ugv import UGV_N, UGV_THETA
-from autopilot.formation_loop import FormationLoop
-from autopilot.mission import Mission, start_positions
+from sitl import kernel as K
+from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
 
-from . import kernel as K
-from .physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
+from .control import loop as C
+from .control.formation import REF_VEL
+from .control.params import QuadParams
+from .control.smc import STATE_N
+from .control.ugv import UGV_N, UGV_THETA
+from .formation_loop import FormationLoop
+from .mission import Mission, start_positions
 
 PHYSICS_HZ = 1000.0
 LOG_HZ = 100.0
@@ -93,7 +93,6 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     rovers = [i for i, k in enumerate(kinds) if k == "rover"]
     nq, nr = n_v - len(rovers), len(rovers)
     arr = K.KernelArrays(nq, nr, n_v, delay_steps + 2, n_steps // log_every + 1)
-    arr.sp_now[:] = loop.sp
     airframe: QuadParams = mission.airframe
     plant = (airframe.model_vector(mission.plant.a_scale, mission.plant.b_scale)
              if mission.plant.parametric_uncertainty else airframe.model_vector())
@@ -124,25 +123,21 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     for i in range(n_v):
         K._measure(loop.kind[i], loop.kidx[i], arr.quad_x, arr.rover_x, loop.rover_params, meas0[i])
     loop.start(meas0)
-    arr.sp_now[:] = loop.sp
     # Row 0 of the log: the initial state.
     arr.log[0, :, K.L_POS:K.L_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
     arr.log[0, :, K.L_EUL:K.L_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
     arr.log[0, :, K.L_REF_POS:K.L_REF_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
-    arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = arr.sp_now
+    arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = loop.sp
 
+    timing = K.KernelTiming(dt, ctrl_every, delay_steps, log_every, predict_horizon_s)
+    plant_arrays = K.PlantArrays(arr.quad_x, quad_plant, quad_dist, quad_ground, loop.att_gains, att_state,
+                                 arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work)
+    link = K.LinkArrays(arr.meas_hist, arr.predicted, arr.sp_hist, arr.log, loop.position.log_index(), arr.scratch)
     chunk = int(PHYSICS_HZ)
     wall0 = time.perf_counter()
     for step0 in range(0, n_steps, chunk):
         n = min(chunk, n_steps - step0)
-        K.run_chunk(step0, n, dt, ctrl_every, delay_steps, log_every, predict_horizon_s,
-                    loop.kind, loop.kidx, loop.leader, loop.ctrl_kind, loop.traj_index, loop.traj_tables,
-                    arr.quad_x, quad_plant, loop.quad_nominal, quad_dist, quad_ground, loop.att_gains, att_state,
-                    loop.pos_gains, loop.pos_state, loop.pid_gains, loop.pid_state, loop.limits,
-                    arr.rover_x, loop.rover_params, rover_plant_params, loop.rover_gains, loop.rover_state, rover_dist,
-                    loop.form_offset, loop.form_gains, loop.form_state,
-                    arr.meas_hist, arr.predicted, arr.sp_hist, arr.sp_now, arr.cur_ref, arr.cmd_acc, arr.metrics, arr.log,
-                    arr.act, arr.work, arr.scratch)
+        K.run_chunk(step0, n, timing, loop.position.step, loop.loops, plant_arrays, link)
         if progress is not None:
             progress((step0 + n) * dt)
     wall = time.perf_counter() - wall0
@@ -154,7 +149,7 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
         mission=mission, controller=controller, gains=gains, rate_hz=PHYSICS_HZ / ctrl_every, delay_ms=delay_ms,
         names=[v.name for v in vehicles], kinds=kinds, followed=[v.follow for v in vehicles],
         offsets=[v.offset_m for v in vehicles], t=np.arange(log.shape[0]) * log_every * dt, log=log,
-        command_variation=arr.metrics.copy(), wall_time_s=wall,
+        command_variation=loop.variation.copy(), wall_time_s=wall,
     )
 
 
