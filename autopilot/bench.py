@@ -51,8 +51,8 @@ def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
 def run_simulate(args: argparse.Namespace) -> int:
     from autopilot.inprocess import simulate, warm_up
 
-    from .errors import UserError
     from .control.registry import controller_names
+    from .errors import UserError
     from .mission import load_mission
 
     mission = load_mission(args.mission)

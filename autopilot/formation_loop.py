@@ -70,58 +70,27 @@ class FormationLoop:
         dt = 1.0 / float(rate_hz or mission.controller.rate_hz)
         gain_set = mission.gain_set(gains)
         vehicles = mission.ordered_vehicles()
-        index = {v.name: i for i, v in enumerate(vehicles)}
-        kinds = [v.type for v in vehicles]
-        quads = [i for i, k in enumerate(kinds) if k == "quad"]
-        rovers = [i for i, k in enumerate(kinds) if k == "rover"]
-        nq, nr, n = len(quads), len(rovers), len(vehicles)
-
-        n_ticks = int(round((duration_s or mission.duration_s) / dt)) + 2
-        times = np.arange(n_ticks) * dt
-        trajectories = {v.name: mission.trajectory_for(v) for v in vehicles}
-        own = [name for name, tr in trajectories.items() if tr is not None]
-        traj_tables = np.stack([trajectories[name].evaluate(times).table() for name in own])
-
-        lim = np.zeros(LIM_N)
-        lim[LIM_TILT_MAX] = mission.limits.tilt_max
-        lim[LIM_THRUST_MIN] = mission.limits.thrust_min_normalized
-        lim[LIM_THRUST_MAX] = mission.limits.thrust_max_normalized
-        airframe = mission.airframe
-        sp = np.zeros((n, C.SP_N))
-        for i in quads:
-            sp[i, C.SP_THRUST] = airframe.hover_thrust_normalized
-            sp[i, C.SP_U1] = airframe.mass * airframe.gravity
-        form_offset = np.zeros((n, 3))
-        for i, v in enumerate(vehicles):
-            if v.offset_m is not None:
-                form_offset[i] = v.offset_m
-        fleet = C.Fleet(
-            kind=np.array([C.KIND_QUAD if k == "quad" else C.KIND_ROVER for k in kinds], dtype=np.int64),
-            kidx=np.array([quads.index(i) if k == "quad" else rovers.index(i) for i, k in enumerate(kinds)],
-                          dtype=np.int64),
-            leader=np.array([index[v.follow] if v.follow else -1 for v in vehicles], dtype=np.int64),
-            traj_index=np.array([own.index(v.name) if v.name in own else -1 for v in vehicles], dtype=np.int64),
-            traj_tables=traj_tables,
-        )
+        fleet = _fleet(mission, vehicles, int(round((duration_s or mission.duration_s) / dt)) + 2, dt)
+        nq = int(np.count_nonzero(fleet.kind == C.KIND_QUAD))
+        nr = len(vehicles) - nq
         quad_loops = C.QuadLoops(
-            nominal=np.tile(airframe.model_vector(), (nq, 1)),
+            nominal=np.tile(mission.airframe.model_vector(), (nq, 1)),
             gains=np.ascontiguousarray(np.tile(position.gains_row(gain_set), (nq, 1))),
             state=np.zeros((nq, position.state_n)),
-            limits=np.tile(lim, (nq, 1)),
+            limits=np.tile(_limits(mission), (nq, 1)),
         )
         rover_loops = C.RoverLoops(
             params=np.tile(mission.ugv.pack(), (nr, 1)) if nr else np.zeros((0, UGV_N)),
             gains=np.tile(gain_set.ugv.pack(), (max(nr, 1), 1)),
             state=np.zeros((max(nr, 1), UGV_STATE_N)),
         )
-        governors = C.Governors(offset=form_offset, gains=np.tile(gain_set.formation.pack(), (n, 1, 1)),
-                                state=np.zeros((n, FORM_N)))
-        out = C.LoopOutputs(cur_ref=np.zeros((n, REF_N)), cmd_acc=np.zeros((n, 3)), sp=sp,
-                            variation=np.zeros((n, C.MET_N)), acc=np.zeros(3), attitude=np.zeros(3),
-                            meas_row=np.zeros(C.M_N))
+        form_offset = np.array([v.offset_m if v.offset_m is not None else (0.0, 0.0, 0.0) for v in vehicles],
+                               dtype=float).reshape(len(vehicles), 3)
+        governors = C.Governors(offset=form_offset, gains=np.tile(gain_set.formation.pack(), (len(vehicles), 1, 1)),
+                                state=np.zeros((len(vehicles), FORM_N)))
         return cls(
             vehicles=vehicles, controller=controller, gains=gains, dt=dt, position=position,
-            loops=C.CompanionLoops(fleet, quad_loops, rover_loops, governors, out),
+            loops=C.CompanionLoops(fleet, quad_loops, rover_loops, governors, _outputs(mission, fleet.kind)),
             att_gains=np.tile(gain_set.attitude.pack(), (nq, 1, 1)),
         )
 
@@ -146,3 +115,39 @@ class FormationLoop:
         """Run loop tick ``tick`` on the measured states ``meas`` (n, M_N); returns the setpoints."""
         C.companion_step(tick, self.dt, self.position.step, self.loops, meas)
         return self.sp
+
+
+def _fleet(mission: Mission, vehicles: list[VehicleConfig], n_ticks: int, dt: float) -> C.Fleet:
+    """Roles of the ordered ``vehicles`` and the leaders' references sampled at the loop rate."""
+    index = {v.name: i for i, v in enumerate(vehicles)}
+    is_quad = np.array([v.type == "quad" for v in vehicles], dtype=bool)
+    trajectories = {v.name: mission.trajectory_for(v) for v in vehicles}
+    own = {name: j for j, name in enumerate(name for name, tr in trajectories.items() if tr is not None)}
+    times = np.arange(n_ticks) * dt
+    return C.Fleet(
+        kind=np.where(is_quad, C.KIND_QUAD, C.KIND_ROVER).astype(np.int64),
+        kidx=np.where(is_quad, np.cumsum(is_quad) - 1, np.cumsum(~is_quad) - 1).astype(np.int64),
+        leader=np.array([index.get(v.follow, -1) for v in vehicles], dtype=np.int64),
+        traj_index=np.array([own.get(v.name, -1) for v in vehicles], dtype=np.int64),
+        traj_tables=np.stack([trajectories[name].evaluate(times).table() for name in own]),
+    )
+
+
+def _limits(mission: Mission) -> np.ndarray:
+    lim = np.zeros(LIM_N)
+    lim[LIM_TILT_MAX] = mission.limits.tilt_max
+    lim[LIM_THRUST_MIN] = mission.limits.thrust_min_normalized
+    lim[LIM_THRUST_MAX] = mission.limits.thrust_max_normalized
+    return lim
+
+
+def _outputs(mission: Mission, kind: np.ndarray) -> C.LoopOutputs:
+    """Zeroed outputs; the quads' previous setpoints are hover thrust (the variation metrics' start)."""
+    n = kind.shape[0]
+    sp = np.zeros((n, C.SP_N))
+    quads = kind == C.KIND_QUAD
+    sp[quads, C.SP_THRUST] = mission.airframe.hover_thrust_normalized
+    sp[quads, C.SP_U1] = mission.airframe.mass * mission.airframe.gravity
+    return C.LoopOutputs(cur_ref=np.zeros((n, REF_N)), cmd_acc=np.zeros((n, 3)), sp=sp,
+                         variation=np.zeros((n, C.MET_N)), acc=np.zeros(3), attitude=np.zeros(3),
+                         meas_row=np.zeros(C.M_N))

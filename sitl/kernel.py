@@ -6,8 +6,8 @@ attitude/thrust setpoint, the mixer saturates, RK4 integrates; rovers integrate 
 their (delayed) reference inputs.  Every ``ctrl_every`` steps the companion's loops run on the
 (delayed) measured state (``autopilot.control.loop.companion_step``, the same code the MAVLink
 companion runs; the position controller's step is passed in, see ``autopilot.control.registry``).
-Setpoints are held (zero-order hold) and delivered ``delay_steps`` later; measurements are ``delay_steps`` old.  Vehicles are ordered so a
-leader's index is below its followers'.
+Setpoints are held (zero-order hold) and delivered ``delay_steps`` later; measurements are
+``delay_steps`` old.  Vehicles are ordered so a leader's index is below its followers'.
 
 Everything lives in preallocated arrays (``KernelArrays``); the kernel allocates nothing per step.
 """

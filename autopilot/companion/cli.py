@@ -24,11 +24,11 @@ from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
 
+from autopilot.control.registry import controller_names
 from autopilot.errors import UserError
 from autopilot.inspection.coverage import CoverageReport, track_coverage
 from autopilot.inspection.maps import write_coverage_map
 from autopilot.metrics import controller_metrics
-from autopilot.control.registry import controller_names
 from autopilot.mission import Mission, load_mission
 from autopilot.report import print_report, write_metrics, write_plots
 

@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from autopilot.inprocess import simulate
 from autopilot.metrics import controller_metrics
 from autopilot.mission import load_mission
 from autopilot.simulate import traces_from_result
-from autopilot.inprocess import simulate
 
 MISSION = load_mission(Path(__file__).resolve().parents[2] / "missions" / "paper-spiral.toml")
 QUADS = ("leader", "f1", "f2")
