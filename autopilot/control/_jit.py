@@ -10,8 +10,8 @@ cached kernel inlined would go unnoticed.  The cache therefore lives in a direct
 hash of every source file of the folders that hold jitted code (``JIT_SOURCE_DIRS``), under
 ``$MAVFORMATION_CACHE`` or ``~/.cache/mavformation``.
 
-``jit_signature(sig)`` compiles a function eagerly for one explicit signature and wraps it as a
-numba first-class function (``FunctionType(sig)``): a jitted kernel that takes it as an argument
+``jit_signature(sig)`` compiles a function for one explicit signature and wraps it as a numba
+first-class function (``FunctionType(sig)``): a jitted kernel that takes it as an argument
 compiles once for every function of that signature and stays in the on-disk cache across
 processes (a plain dispatcher argument would make the kernel miss the cache in every process).
 """
@@ -70,7 +70,8 @@ if ENABLED:
             self.__doc__ = dispatcher.__doc__
 
         def __wrapper_address__(self) -> int:
-            if self._address is None:
+            if self._address is None:  # compiled (or loaded from the cache) on first use
+                self.dispatcher.compile(self._signature.args)
                 self._address = _get_wrapper_address(self.dispatcher, self._signature)
             return self._address
 
@@ -84,11 +85,10 @@ if ENABLED:
             return self  # compiled code is immutable
 
     def jit_signature(signature):
-        """Decorator: compile for ``signature`` only (cached on disk) as a first-class function."""
+        """Decorator: ``fn`` as a first-class function of ``signature``, compiled (cached on disk) on first use."""
 
         def wrap(fn):
-            return FirstClassFunction(_numba.njit(signature, cache=True, nogil=True, error_model="numpy")(fn),
-                                      signature)
+            return FirstClassFunction(_numba.njit(cache=True, nogil=True, error_model="numpy")(fn), signature)
 
         return wrap
 
