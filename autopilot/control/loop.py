@@ -106,66 +106,57 @@ class CompanionLoops(NamedTuple):
 
 
 @jit
-def _reference(k_ctrl, dt_ctrl, v, fleet, governors, meas, cur_ref):
-    """Reference of vehicle ``v``: its table row at tick ``k_ctrl`` or its slot behind its leader."""
-    ref = cur_ref[v]
-    lead = fleet.leader[v]
-    if lead < 0:
-        table = fleet.traj_tables[fleet.traj_index[v]]
-        row = min(max(k_ctrl, 0), table.shape[0] - 1)
-        for i in range(REF_N):
-            ref[i] = table[row, i]
-    else:
-        lm = meas[lead]
-        formation_reference(
-            lm[M_POS:M_POS + 3], lm[M_VEL:M_VEL + 3], cur_ref[lead, REF_ACC:REF_ACC + 3], lm[M_EUL + 2],
-            lm[M_RATE + 2], cur_ref[lead, REF_YAW_ACC], governors.offset[v], governors.state[v], governors.gains[v],
-            dt_ctrl, True, ref,
-        )
-
-
-@jit
 def companion_step(k_ctrl, dt_ctrl, position_step, loops, meas):
     """Loop step ``k_ctrl`` (time ``k_ctrl * dt_ctrl``); updates references, states and setpoints.
 
     ``position_step``: the quads' controller (``registry.PositionController.step``); ``loops``: a
-    ``CompanionLoops``; ``meas``: (n_vehicles, M_N) measured states.
+    ``CompanionLoops``; ``meas``: (n_vehicles, M_N) measured states.  The bundles are unpacked once
+    (attribute access inside the loop costs ~10 % of a 1 kHz simulation).
     """
-    fleet = loops.fleet
-    quads = loops.quads
-    rovers = loops.rovers
-    out = loops.out
-    acc = out.acc
-    att_out = out.attitude
-    m_row = out.meas_row
-    for v in range(fleet.kind.shape[0]):
-        _reference(k_ctrl, dt_ctrl, v, fleet, loops.governors, meas, out.cur_ref)
+    kind, kidx, leader, traj_index, traj_tables = loops.fleet
+    nominal, pos_gains, pos_state, limits = loops.quads
+    rover_params, rover_gains, rover_state = loops.rovers
+    form_offset, form_gains, form_state = loops.governors
+    cur_ref, cmd_acc, sp_now, variation, acc, att_out, m_row = loops.out
+    # measured row -> (7)-(13) + (55)-(58) for followers -> position step -> (48)-(54) / (72)-(74)
+    for v in range(kind.shape[0]):
         m = meas[v]
-        ref = out.cur_ref[v]
-        sp = out.sp[v]
-        if fleet.kind[v] == KIND_QUAD:
-            q = fleet.kidx[v]
+        ref = cur_ref[v]
+        if leader[v] < 0:
+            table = traj_tables[traj_index[v]]
+            row = min(max(k_ctrl, 0), table.shape[0] - 1)
+            for i in range(REF_N):
+                ref[i] = table[row, i]
+        else:
+            lm = meas[leader[v]]
+            formation_reference(
+                lm[M_POS:M_POS + 3], lm[M_VEL:M_VEL + 3], cur_ref[leader[v], REF_ACC:REF_ACC + 3], lm[M_EUL + 2],
+                lm[M_RATE + 2], cur_ref[leader[v], REF_YAW_ACC], form_offset[v], form_state[v], form_gains[v],
+                dt_ctrl, True, ref,
+            )
+        sp = sp_now[v]
+        if kind[v] == KIND_QUAD:
+            q = kidx[v]
             for i in range(M_N):
                 m_row[i] = m[i]
-            position_step(m_row, ref, quads.state[q], quads.gains[q], dt_ctrl, True, acc)
+            position_step(m_row, ref, pos_state[q], pos_gains[q], dt_ctrl, True, acc)
             for i in range(3):
-                out.cmd_acc[v, i] = acc[i]
-            u1 = thrust_attitude(acc, m[M_EUL + 2], quads.nominal[q], quads.limits[q], att_out)
+                cmd_acc[v, i] = acc[i]
+            u1 = thrust_attitude(acc, m[M_EUL + 2], nominal[q], limits[q], att_out)
             if k_ctrl > 0:
-                out.variation[v, MET_THRUST_TV] += abs(u1 - sp[SP_U1])
-                out.variation[v, MET_TILT_TV] += abs(att_out[0] - sp[SP_ROLL]) + abs(att_out[1] - sp[SP_PITCH])
+                variation[v, MET_THRUST_TV] += abs(u1 - sp[SP_U1])
+                variation[v, MET_TILT_TV] += abs(att_out[0] - sp[SP_ROLL]) + abs(att_out[1] - sp[SP_PITCH])
             sp[SP_ROLL] = att_out[0]
             sp[SP_PITCH] = att_out[1]
             sp[SP_YAW] = ref[REF_YAW]
             sp[SP_THRUST] = att_out[2]
             sp[SP_U1] = u1
         else:
-            r = fleet.kidx[v]
+            r = kidx[v]
             ugv_control(m[M_POS:M_POS + 2], m[M_EUL + 2], m[M_SPEED], m[M_RATE + 2], ref[REF_POS:REF_POS + 2],
-                        ref[REF_VEL:REF_VEL + 2], rovers.state[r], rovers.params[r], rovers.gains[r], dt_ctrl, True,
-                        acc)
+                        ref[REF_VEL:REF_VEL + 2], rover_state[r], rover_params[r], rover_gains[r], dt_ctrl, True, acc)
             for i in range(3):
-                out.cmd_acc[v, i] = 0.0
+                cmd_acc[v, i] = 0.0
             sp[SP_ROVER_SPEED] = acc[0]
             sp[SP_ROVER_YAW_RATE] = acc[1]
 
