@@ -153,7 +153,7 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     )
 
 
-def warm_up() -> None:
+def warm_up(controller: str | None = None) -> None:
     """Compile the kernel (cached on disk after the first time) on a tiny scenario."""
     from autopilot.mission import parse_mission
 
@@ -162,4 +162,4 @@ def warm_up() -> None:
         '[[vehicles]]\nname = "b"\ntype = "rover"\nfollow = "a"\noffset_m = [-1.0, 0.0, 0.0]\n',
         "<warm-up>",
     )
-    simulate(m)
+    simulate(m, controller=controller)

@@ -9,17 +9,21 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from autopilot.cli import main
-from autopilot.control import registry
+from autopilot.control import _jit, registry
 from autopilot.control.formation import REF_ACC, REF_POS, REF_VEL
 from autopilot.control.loop import M_POS, M_VEL
 from autopilot.mission import MissionError, parse_mission
 
+ROOT = Path(__file__).resolve().parents[2]
 PD_KP = 9.0  # 1/s^2: both poles at -3 rad/s
 PD_KD = 6.0  # 1/s
 START_OFFSET_M = 0.5  # the leader starts this far north of its reference
@@ -145,3 +149,29 @@ def test_a_toy_pd_controller_flies_fly_lockstep_on_the_bundled_sitl(tmp_path, pd
     assert doc["mode"] == "fly" and doc["outcome"] == "completed", printed
     error = _worst_xy_error(out / "metrics.json", "pd")
     assert error < TRACKING_BOUND_M, error
+
+
+CACHE_PROBE = """
+import sys
+sys.path.insert(0, {tests!r})
+import test_controller_registry as t
+from autopilot.control import registry
+from autopilot.inprocess import warm_up
+from sitl.kernel import run_chunk
+registry.register(t._pd("pd", t.PD_KP, t.PD_KD))
+warm_up({controller!r})
+print(sum(run_chunk.stats.cache_misses.values()))
+"""
+
+
+@pytest.mark.skipif(not _jit.ENABLED, reason="the on-disk cache is numba's")
+@pytest.mark.timeout(240)
+def test_a_new_process_with_a_new_controller_loads_the_kernel_from_the_cache():
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    misses = []
+    for controller in ("ansts", "pd"):  # the first may compile (cold cache), the second must not
+        probe = CACHE_PROBE.format(tests=str(Path(__file__).parent), controller=controller)
+        done = subprocess.run([sys.executable, "-c", probe], env=env, cwd=ROOT, capture_output=True, text=True,
+                              timeout=200, check=True)
+        misses.append(int(done.stdout.split()[-1]))
+    assert misses[1] == 0, misses
