@@ -48,7 +48,6 @@ class FormationLoop:
     leader = property(lambda self: self.loops.fleet.leader)
     traj_index = property(lambda self: self.loops.fleet.traj_index)
     traj_tables = property(lambda self: self.loops.fleet.traj_tables)
-    quad_nominal = property(lambda self: self.loops.quads.nominal)
     rover_params = property(lambda self: self.loops.rovers.params)
     form_offset = property(lambda self: self.loops.governors.offset)
     cur_ref = property(lambda self: self.loops.out.cur_ref)

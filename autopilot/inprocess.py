@@ -43,7 +43,7 @@ class SimResult:
     offsets: list[tuple[float, float, float] | None]
     t: np.ndarray  # (n_log,)
     log: np.ndarray  # (n_log, n_vehicles, kernel.L_N)
-    command_variation: np.ndarray  # (n_vehicles, kernel.MET_N) accumulated |delta| of commands
+    command_variation: np.ndarray  # (n_vehicles, control.loop.MET_N) accumulated |delta| of commands
     wall_time_s: float
 
     @property

@@ -114,11 +114,10 @@ def companion_step(k_ctrl, dt_ctrl, position_step, loops, meas):
     (attribute access inside the loop costs ~10 % of a 1 kHz simulation).
     """
     kind, kidx, leader, traj_index, traj_tables = loops.fleet
-    nominal, pos_gains, pos_state, limits = loops.quads
+    nominal, ctrl_gains, ctrl_state, limits = loops.quads
     rover_params, rover_gains, rover_state = loops.rovers
     form_offset, form_gains, form_state = loops.governors
     cur_ref, cmd_acc, sp_now, variation, acc, att_out, m_row = loops.out
-    # measured row -> (7)-(13) + (55)-(58) for followers -> position step -> (48)-(54) / (72)-(74)
     for v in range(kind.shape[0]):
         m = meas[v]
         ref = cur_ref[v]
@@ -137,9 +136,9 @@ def companion_step(k_ctrl, dt_ctrl, position_step, loops, meas):
         sp = sp_now[v]
         if kind[v] == KIND_QUAD:
             q = kidx[v]
-            for i in range(M_N):
+            for i in range(M_N):  # the step takes C-contiguous rows; meas may be the kernel's strided delay line
                 m_row[i] = m[i]
-            position_step(m_row, ref, pos_state[q], pos_gains[q], dt_ctrl, True, acc)
+            position_step(m_row, ref, ctrl_state[q], ctrl_gains[q], dt_ctrl, True, acc)
             for i in range(3):
                 cmd_acc[v, i] = acc[i]
             u1 = thrust_attitude(acc, m[M_EUL + 2], nominal[q], limits[q], att_out)
