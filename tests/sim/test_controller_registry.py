@@ -26,7 +26,8 @@ from autopilot.mission import MissionError, parse_mission
 ROOT = Path(__file__).resolve().parents[2]
 PD_KP = 9.0  # 1/s^2: both poles at -3 rad/s
 PD_KD = 6.0  # 1/s
-START_OFFSET_M = 0.5  # the leader starts this far north of its reference
+START_OFFSET_M = 0.5  # the leader starts this far north of its reference (simulate; fly approaches its slot)
+DISTURBANCE_MPS2 = 0.09  # on north and east from 1 s: the PD's steady error is 0.09 / PD_KP = 10 mm
 TRACKING_BOUND_M = 0.02  # |e_x|, |e_y| of every quad at the report time, 5 s
 
 
@@ -53,7 +54,8 @@ def pd_controllers():
 
 
 def _mission(tmp_path: Path, controller: str) -> Path:
-    """A leader (starting off its reference) and a follower on the paper spiral, 6 s, no disturbance."""
+    """A leader (starting off its reference) and a follower on the paper spiral, 6 s, a small constant
+    disturbance: feed-forward alone (zero gains) neither removes the offset nor rejects the disturbance."""
     path = tmp_path / f"{controller}.toml"
     path.write_text(f"""
 name = "pd-spiral"
@@ -65,7 +67,9 @@ rate_hz = 100.0
 [plant]
 ground = false
 [disturbance]
-paper = false
+onset_s = 1.0
+step_mps2 = {DISTURBANCE_MPS2}
+sine_amplitude_mps2 = 0.0
 [[vehicles]]
 name = "leader"
 type = "quad"
@@ -137,18 +141,20 @@ def test_a_toy_pd_controller_flies_simulate(tmp_path, pd_controllers):
         if name == "pd":
             assert error < TRACKING_BOUND_M, error
             assert (out / "tracking_pd.png").stat().st_size > 10_000
-        else:  # zero gains (feed-forward only) never removes the start offset: the same bound fails
-            assert error > 0.5 * START_OFFSET_M, error
+        else:  # zero gains (feed-forward only): the same bound fails
+            assert error > 10 * TRACKING_BOUND_M, error
 
 
 @pytest.mark.timeout(180)
 def test_a_toy_pd_controller_flies_fly_lockstep_on_the_bundled_sitl(tmp_path, pd_controllers):
-    out = tmp_path / "fly"
-    printed = _run(["fly", str(_mission(tmp_path, "pd")), "--lockstep", "--no-plots", "--out", str(out)])
-    doc = json.loads((out / "metrics.json").read_text())
-    assert doc["mode"] == "fly" and doc["outcome"] == "completed", printed
-    error = _worst_xy_error(out / "metrics.json", "pd")
-    assert error < TRACKING_BOUND_M, error
+    errors = {}
+    for name in pd_controllers:
+        out = tmp_path / name
+        printed = _run(["fly", str(_mission(tmp_path, name)), "--lockstep", "--no-plots", "--out", str(out)])
+        doc = json.loads((out / "metrics.json").read_text())
+        assert doc["mode"] == "fly" and doc["outcome"] == "completed", printed
+        errors[name] = _worst_xy_error(out / "metrics.json", name)
+    assert errors["pd"] < TRACKING_BOUND_M < 10 * TRACKING_BOUND_M < errors["pd0"], errors
 
 
 CACHE_PROBE = """
