@@ -21,13 +21,12 @@ from sitl.config import DisturbanceConfig, GustConfig, PlantConfig  # noqa: F401
 from .config import ConfigError, load_dataclass
 from .control.formation import rigid_slot
 from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
+from .control.registry import controller_names
 from .control.trajectory import Hover, Spiral, Trajectory, WaypointPath
 from .inspection.planner import InspectionPlan, plan_inspection
 from .inspection.schema import InspectionConfig
 
-ControllerKind = Literal["ansts", "ast", "pid"]
 GainSetName = Literal["paper", "tuned"]
-CONTROLLERS: tuple[str, ...] = ("ansts", "ast", "pid")
 Command = Literal["simulate", "fly"]
 COMMAND_RATE_HZ: dict[str, float] = {"simulate": 1000.0, "fly": 100.0}  # each command's loop rate by default
 INSPECTION_HOLD_S = 2.0  # default duration of an inspection mission: its plan plus this
@@ -39,7 +38,7 @@ class MissionError(ConfigError):
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    kind: ControllerKind = "ansts"
+    kind: str = field(default="ansts", metadata={"choices": controller_names})  # a control.registry name
     gains: GainSetName = "paper"
     # companion loop rate of both commands (None: each command's own, COMMAND_RATE_HZ)
     rate_hz: float | None = field(default=None, metadata={"gt": 0.0, "le": 1000.0})

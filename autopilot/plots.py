@@ -13,15 +13,18 @@ from typing import Any
 
 import numpy as np
 
+from .control.registry import get_controller
 from .metrics import VehicleTrace, offset_errors
 
 Runs = dict[str, list[VehicleTrace]]
 
 
-def _label(controller: str) -> str:
-    from .report import CONTROLLER_LABELS
-
-    return CONTROLLER_LABELS.get(controller, controller)
+def controller_label(name: str) -> str:
+    """The registry's label of a controller (its name if it is not registered)."""
+    try:
+        return get_controller(name).label
+    except ValueError:
+        return name
 
 
 def _figure(rows: int, cols: int, size: tuple[float, float] = (11.0, 7.0)) -> tuple[Any, Any, Any]:
@@ -49,7 +52,7 @@ def xy_paths(path: Path, runs: Runs) -> Path:
         for tr in runs[c]:
             line, = ax.plot(tr.pos[:, 1], tr.pos[:, 0], lw=1.0, label=tr.name)
             ax.plot(tr.ref_pos[:, 1], tr.ref_pos[:, 0], "--", lw=0.8, color=line.get_color())
-        ax.set_title(f"{_label(c)}: XY (dashed: reference)")
+        ax.set_title(f"{controller_label(c)}: XY (dashed: reference)")
         ax.set_xlabel("east [m]")
         ax.set_ylabel("north [m]")
         ax.axis("equal")
@@ -66,7 +69,7 @@ def tracking(path: Path, controller: str, traces: list[VehicleTrace]) -> Path:
             line, = axes[k, 0].plot(tr.t, tr.pos[:, k], lw=1.0, label=tr.name)
             axes[k, 0].plot(tr.t, tr.ref_pos[:, k], "--", lw=0.8, color=line.get_color())
         axes[k, 0].set_ylabel(f"{axis} [m]")
-    axes[0, 0].set_title(f"{_label(controller)}: tracking (dashed: reference)")
+    axes[0, 0].set_title(f"{controller_label(controller)}: tracking (dashed: reference)")
     axes[0, 0].legend(fontsize=7)
     axes[2, 0].set_xlabel("t [s]")
     return _save(plt, fig, path)
@@ -81,7 +84,7 @@ def errors(path: Path, runs: Runs, onset_s: float) -> Path:
             ax.semilogy(tr.t, np.maximum(tr.error_xy, 1e-6), lw=0.9, label=tr.name)
         ax.axvline(onset_s, color="k", lw=0.6, ls=":")
         ax.set_ylabel("|e_xy| [m]")
-        ax.set_title(_label(c))
+        ax.set_title(controller_label(c))
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel("t [s]")
     return _save(plt, fig, path)
@@ -107,7 +110,7 @@ def adaptive_estimates(path: Path, runs: Runs) -> Path | None:
     for row, c in enumerate(with_estimates):
         for k, axis in enumerate(("north", "east")):
             _estimate_panel(axes[row, k], runs[c], k)
-            axes[row, k].set_title(f"{_label(c)}: adaptive estimate, {axis}")
+            axes[row, k].set_title(f"{controller_label(c)}: adaptive estimate, {axis}")
             axes[row, k].legend(fontsize=7)
     return _save(plt, fig, path)
 

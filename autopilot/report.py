@@ -12,9 +12,7 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
-from .plots import write_plots  # re-exported: simulate and fly write their plots through the report
-
-CONTROLLER_LABELS = {"ansts": "ANSTS-SMC", "ast": "AST-SMC", "pid": "PID cascade"}
+from .plots import controller_label, write_plots  # write_plots re-exported: simulate and fly call it here
 
 
 def _cm(x: float | None) -> str:
@@ -27,7 +25,7 @@ def table4(mission_name: str, results: dict[str, dict], report_at: tuple[float, 
     table = Table(title=f"{mission_name}: tracking error |e| [m]")
     table.add_column("Tracking error")
     for c in controllers:
-        table.add_column(CONTROLLER_LABELS.get(c, c), justify="right")
+        table.add_column(controller_label(c), justify="right")
     names = list(next(iter(results.values()))["vehicles"])
     for at in report_at:
         key = f"{at:.1f}"
@@ -59,7 +57,7 @@ def summary_table(results: dict[str, dict]) -> Table:
     table.add_column("vehicle")
     table.add_column("metric")
     for c in controllers:
-        table.add_column(CONTROLLER_LABELS.get(c, c), justify="right")
+        table.add_column(controller_label(c), justify="right")
     names = list(next(iter(results.values()))["vehicles"])
     for name in names:
         for k, (label, fmt) in enumerate(SUMMARY_ROWS):
@@ -81,4 +79,4 @@ def write_metrics(path: Path, mission_name: str, results: dict[str, dict], extra
     path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
-__all__ = ["print_report", "summary_table", "table4", "write_metrics", "write_plots"]
+__all__ = ["controller_label", "print_report", "summary_table", "table4", "write_metrics", "write_plots"]

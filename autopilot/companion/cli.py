@@ -24,11 +24,12 @@ from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
 
+from autopilot.control.registry import controller_names
 from autopilot.errors import UserError
 from autopilot.inspection.coverage import CoverageReport, track_coverage
 from autopilot.inspection.maps import write_coverage_map
 from autopilot.metrics import controller_metrics
-from autopilot.mission import CONTROLLERS, Mission, load_mission
+from autopilot.mission import Mission, load_mission
 from autopilot.report import print_report, write_metrics, write_plots
 
 from .clock import Clock, RealTimeClock
@@ -44,7 +45,7 @@ MAX_SPEEDUP = 20.0
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
-    p.add_argument("--controller", choices=CONTROLLERS, help="default: the mission's")
+    p.add_argument("--controller", choices=controller_names(), help="default: the mission's")
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
     p.add_argument("--rate", type=float, metavar="HZ",
                    help="loop rate, 20..250 Hz (default: the mission's [fly] rate_hz, else [controller] rate_hz, else 100)")
