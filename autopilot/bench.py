@@ -69,13 +69,15 @@ def run_simulate(args: argparse.Namespace) -> int:
     warm_up()
     console.print(f"kernel ready in {time.perf_counter() - t0:.1f} s (JIT compile, or load from the cache)")
     n_vehicles = len(mission.vehicles)
-    table = Table(title=f"formation simulate: {mission.name}, {mission.duration_s:g} s, {n_vehicles} vehicles, 1 kHz plant")
+    table = Table(title=f"formation simulate: {mission.name}, {mission.duration_s:g} s, {n_vehicles} vehicles, "
+                        "1 kHz plant")
     for col in ("controller", "loop rate [Hz]", "wall [s]", "real-time factor", "us per physics step"):
         table.add_column(col, justify="right")
     for c in controllers:
         for rate in rates:
             best = min(simulate(mission, controller=c, rate_hz=rate).wall_time_s for _ in range(max(1, args.repeat)))
             steps = mission.duration_s * 1000.0
-            table.add_row(c, f"{rate:g}", f"{best:.3f}", f"{mission.duration_s / best:.0f}x", f"{best / steps * 1e6:.1f}")
+            table.add_row(c, f"{rate:g}", f"{best:.3f}", f"{mission.duration_s / best:.0f}x",
+                          f"{best / steps * 1e6:.1f}")
     console.print(table)
     return 0

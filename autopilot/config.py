@@ -109,7 +109,7 @@ def _convert_tuple(tp: Any, value: Any, where: str) -> tuple:
         return tuple(_convert(args[0], v, f"{where}[{i}]") for i, v in enumerate(value))
     if len(value) != len(args):
         raise ConfigError(f"{where}: expected {_describe(tp)}, got {len(value)} values")
-    return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    return tuple(_convert(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
 
 
 def _convert_list(tp: Any, value: Any, where: str) -> list:
@@ -122,7 +122,7 @@ def _convert_list(tp: Any, value: Any, where: str) -> list:
 def _convert_table(tp: Any, value: Any, where: str) -> Any:
     if not isinstance(value, dict):
         raise ConfigError(f"{where}: expected a table, got {_show(value)}")
-    if dataclasses.is_dataclass(tp):
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
         return load_dataclass(tp, value, where)
     return value  # a raw table (dict), checked later by whoever interprets it
 
@@ -187,7 +187,7 @@ def _check_known_keys(fields: dict[str, dataclasses.Field], table: dict, prefix:
 def _field_value(f: dataclasses.Field, tp: Any, value: Any, where: str, base: Any) -> Any:
     """The checked value of field ``f`` given in the table (a sub-table is merged into ``base``'s)."""
     sub_base = getattr(base, f.name) if base is not None else None
-    if dataclasses.is_dataclass(tp) and isinstance(value, dict) and sub_base is not None:
+    if isinstance(tp, type) and dataclasses.is_dataclass(tp) and isinstance(value, dict) and sub_base is not None:
         out = load_dataclass(tp, value, where, sub_base)
     else:
         out = _convert(tp, value, where)

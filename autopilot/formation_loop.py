@@ -55,14 +55,14 @@ class FormationLoop:
     sp = property(lambda self: self.loops.out.sp)  # (n, SP_N) latest setpoints
     variation = property(lambda self: self.loops.out.variation)  # (n, MET_N) accumulated command variation
 
-    def with_fleet(self, **changes: np.ndarray) -> "FormationLoop":
+    def with_fleet(self, **changes: np.ndarray) -> FormationLoop:
         """This loop with some ``C.Fleet`` arrays replaced; every other array is shared."""
         loops = self.loops._replace(fleet=self.loops.fleet._replace(**changes))
         return dataclasses.replace(self, loops=loops)
 
     @classmethod
     def from_mission(cls, mission: Mission, *, controller: str | None = None, gains: str | None = None,
-                     rate_hz: float | None = None, duration_s: float | None = None) -> "FormationLoop":
+                     rate_hz: float | None = None, duration_s: float | None = None) -> FormationLoop:
         controller = mission.resolve_controller(controller)
         gains = mission.resolve_gains("simulate", gains)  # fly passes its own (Mission.resolve_gains("fly", ...))
         position = get_controller(controller)
@@ -120,13 +120,13 @@ def _fleet(mission: Mission, vehicles: list[VehicleConfig], n_ticks: int, dt: fl
     """Roles of the ordered ``vehicles`` and the leaders' references sampled at the loop rate."""
     index = {v.name: i for i, v in enumerate(vehicles)}
     is_quad = np.array([v.type == "quad" for v in vehicles], dtype=bool)
-    trajectories = {v.name: mission.trajectory_for(v) for v in vehicles}
-    own = {name: j for j, name in enumerate(name for name, tr in trajectories.items() if tr is not None)}
+    trajectories = {v.name: tr for v in vehicles if (tr := mission.trajectory_for(v)) is not None}
+    own = {name: j for j, name in enumerate(trajectories)}
     times = np.arange(n_ticks) * dt
     return C.Fleet(
         kind=np.where(is_quad, C.KIND_QUAD, C.KIND_ROVER).astype(np.int64),
         kidx=np.where(is_quad, np.cumsum(is_quad) - 1, np.cumsum(~is_quad) - 1).astype(np.int64),
-        leader=np.array([index.get(v.follow, -1) for v in vehicles], dtype=np.int64),
+        leader=np.array([index[v.follow] if v.follow else -1 for v in vehicles], dtype=np.int64),
         traj_index=np.array([own.get(v.name, -1) for v in vehicles], dtype=np.int64),
         traj_tables=np.stack([trajectories[name].evaluate(times).table() for name in own]),
     )

@@ -10,8 +10,9 @@ callback can report), and returns a ``SimResult`` with a 100 Hz log of every veh
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import Literal
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class SimResult:
     rate_hz: float
     delay_ms: float
     names: list[str]
-    kinds: list[str]  # "quad" | "rover"
+    kinds: list[Literal["quad", "rover"]]
     followed: list[str | None]  # the leader each vehicle follows
     offsets: list[tuple[float, float, float] | None]
     t: np.ndarray  # (n_log,)

@@ -100,4 +100,5 @@ def controller_metrics(traces: list[VehicleTrace], report_at: tuple[float, ...],
     rms_offset = float(np.sqrt(np.mean(np.concatenate(offset_sq)))) if offset_sq else 0.0
     per_follower = {tr.name: _finite(float(np.sqrt(np.mean(offset_errors(by_name[tr.follows], tr) ** 2))))
                     for tr in traces if tr.follows}
-    return {"vehicles": vehicles, "formation": {"rms_offset_error_m": _finite(rms_offset), "per_follower_rms_m": per_follower}}
+    formation = {"rms_offset_error_m": _finite(rms_offset), "per_follower_rms_m": per_follower}
+    return {"vehicles": vehicles, "formation": formation}

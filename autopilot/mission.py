@@ -75,6 +75,12 @@ class VehicleConfig:
     start_yaw_rad: float = 0.0
     url: str | None = None  # MAVLink connection of a real vehicle (formation fly)
 
+    def slot(self) -> tuple[str, tuple[float, float, float]]:
+        """A follower's leader and its offset (both checked when the mission is loaded)."""
+        if self.follow is None or self.offset_m is None:
+            raise MissionError(f"vehicles: {self.name} is not a follower")
+        return self.follow, self.offset_m
+
 
 @dataclass(frozen=True)
 class ReportConfig:
@@ -216,7 +222,8 @@ def _validate(m: Mission, where: str) -> None:
         raise MissionError(f"{where}: vehicles: the follow relation has a cycle") from None
     for i, t in enumerate(m.report.at_s):
         if not 0.0 <= t <= m.duration_s:
-            raise MissionError(f"{where}: report.at_s[{i}]: expected a time within [0, duration_s={m.duration_s}], got {t}")
+            raise MissionError(f"{where}: report.at_s[{i}]: expected a time within [0, duration_s={m.duration_s}], "
+                               f"got {t}")
     if m.trajectory.kind == "waypoints" and not m.trajectory.waypoints_ned_m:
         raise MissionError(f"{where}: trajectory.waypoints_ned_m: expected at least one waypoint for kind 'waypoints'")
     for gains_name in GAIN_SETS:
@@ -290,11 +297,12 @@ def start_positions(mission: Mission) -> dict[str, tuple[tuple[float, float, flo
         if v.start_ned_m is not None:
             pos = v.start_ned_m
         elif ref is not None:
-            pos = tuple(float(x) for x in ref.pos[0])
+            pos = (float(ref.pos[0][0]), float(ref.pos[0][1]), float(ref.pos[0][2]))
         else:
-            (lp, lyaw) = out[v.follow]
-            slot, _, _ = rigid_slot(lp, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), lyaw, 0.0, 0.0, v.offset_m)
-            pos = tuple(float(x) for x in slot)
+            leader, offset = v.slot()
+            (lp, lyaw) = out[leader]
+            slot, _, _ = rigid_slot(lp, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), lyaw, 0.0, 0.0, offset)
+            pos = (float(slot[0]), float(slot[1]), float(slot[2]))
         if v.type == "rover" or (mission.plant.ground and pos[2] > mission.plant.ground_down_m):
             pos = (pos[0], pos[1], mission.plant.ground_down_m)
         yaw = float(ref.yaw[0]) if ref is not None and v.start_ned_m is None else v.start_yaw_rad

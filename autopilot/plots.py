@@ -137,7 +137,8 @@ def formation_errors(path: Path, mission_name: str, runs: Runs) -> Path:
         by_name = {tr.name: tr for tr in traces}
         for tr in traces:
             if tr.follows:
-                axes[0, 0].plot(tr.t, offset_errors(by_name[tr.follows], tr), lw=0.8, label=f"{c} {tr.follows}-{tr.name}")
+                axes[0, 0].plot(tr.t, offset_errors(by_name[tr.follows], tr), lw=0.8,
+                                label=f"{c} {tr.follows}-{tr.name}")
     axes[0, 0].set_ylabel("|offset - desired| [m]")
     axes[0, 0].set_xlabel("t [s]")
     axes[0, 0].set_title(f"{mission_name}: formation distance errors")

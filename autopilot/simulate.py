@@ -8,10 +8,11 @@ metrics.json and the plots.
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeRemainingColumn
 
 from autopilot.control import loop as C
 from autopilot.control.registry import controller_names, get_controller
@@ -50,9 +51,16 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
     return traces
 
 
+def _progress_callback(progress: Progress, task: TaskID) -> Callable[[float], None]:
+    return lambda t: progress.update(task, completed=t, t=t)
+
+
+SimulationOutput = tuple[dict[str, dict], dict[str, list[VehicleTrace]], dict[str, SimResult]]
+
+
 def run_simulation(mission: Mission, controllers: list[str], *, gains: str | None, rate_hz: float | None,
                    delay_ms: float, seed: int | None, console: Console, compensate_delay: bool = False,
-                   show_progress: bool = True) -> tuple[dict[str, dict], dict[str, list[VehicleTrace]], dict[str, SimResult]]:
+                   show_progress: bool = True) -> SimulationOutput:
     results, runs, raw = {}, {}, {}
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]:.1f} s"),
                   TimeRemainingColumn(), console=console, disable=not show_progress, transient=True) as progress:
@@ -60,7 +68,7 @@ def run_simulation(mission: Mission, controllers: list[str], *, gains: str | Non
             task = progress.add_task(f"simulate {c}", total=mission.duration_s, t=0.0)
             res = simulate(mission, controller=c, gains=gains, rate_hz=rate_hz, delay_ms=delay_ms, seed=seed,
                            predict_horizon_s=delay_ms / 1000.0 if compensate_delay else 0.0,
-                           progress=lambda t, task=task: progress.update(task, completed=t, t=t))
+                           progress=_progress_callback(progress, task))
             traces = traces_from_result(res)
             results[c] = controller_metrics(traces, mission.report.at_s, mission.disturbance.onset_s,
                                             mission.report.settle_band_m, mission.duration_s)
@@ -100,7 +108,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--rate: expected a rate in 1..1000 Hz, got {args.rate:g}")
     if not 0.0 <= args.delay_ms <= 1000.0:
         raise UserError(f"--delay-ms: expected 0..1000 ms, got {args.delay_ms:g}")
-    controllers = list(controller_names()) if args.controller == "all" else [mission.resolve_controller(args.controller)]
+    all_controllers = args.controller == "all"
+    controllers = list(controller_names()) if all_controllers else [mission.resolve_controller(args.controller)]
     rate = mission.resolve_rate_hz("simulate", args.rate)
     gains = mission.resolve_gains("simulate", args.gains)
     results, runs, raw = run_simulation(mission, controllers, gains=gains, rate_hz=rate, delay_ms=args.delay_ms,
@@ -111,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
     print_report(console, mission.name, results, mission.report.at_s)
     for c, res in raw.items():
         console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "
-                      f"({res.realtime_factor:.0f}x real time), loop rate {res.rate_hz:g} Hz, delay {res.delay_ms:g} ms")
+                      f"({res.realtime_factor:.0f}x real time), loop rate {res.rate_hz:g} Hz, "
+                      f"delay {res.delay_ms:g} ms")
     extra = {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
              "delay_compensation": args.compensate_delay}
     coverage = coverage_reports(mission, runs)

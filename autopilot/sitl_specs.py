@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
 from sitl.clock import WallClock
 from sitl.config import VehicleSpec
@@ -26,7 +27,7 @@ def vehicle_specs(mission: Mission) -> list[VehicleSpec]:
     return [VehicleSpec(v.name, v.type, starts[v.name][0], starts[v.name][1]) for v in mission.ordered_vehicles()]
 
 
-def sitl_config(mission: Mission, **overrides: object) -> SitlConfig:
+def sitl_config(mission: Mission, **overrides: Any) -> SitlConfig:
     """Airframe, rover, limits, gains, plant, disturbance and seed of ``mission``, then ``overrides``."""
     base = SitlConfig(seed=mission.seed, airframe=mission.airframe, ugv=mission.ugv, limits=mission.limits,
                       gains=mission.gain_set(), plant=mission.plant, disturbance=mission.disturbance)

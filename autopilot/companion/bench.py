@@ -81,7 +81,7 @@ async def sitl_process(mission_file: Path, base_port: int) -> AsyncIterator[subp
     """`formation sitl MISSION` in a child process; vehicle i sends to 127.0.0.1:base_port + i."""
     command = [sys.executable, "-m", "autopilot.cli", "sitl", str(mission_file), "--base-port", str(base_port),
                "--local-base-port", "0", "--host", LOOPBACK, "--bind", LOOPBACK]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)  # noqa: ASYNC220 - starts at once
     try:
         yield process
     finally:
@@ -102,10 +102,10 @@ async def measure(n: int, rate_hz: float, seconds: float, work_dir: Path) -> Run
     base = free_port_block(n)
     endpoints = {f"v{i + 1}": Endpoint(f"udpin://{LOOPBACK}:{base + i}") for i in range(n)}
     clock = RealTimeClock()
-    async with open_targets(endpoints, work_dir, lambda: clock.unix_epoch_s + clock.now()) as targets:
-        async with sitl_process(mission_file, base):
-            companion = Companion(mission, targets, clock, FlyOptions(rate_hz=rate_hz, connect_timeout_s=60.0))
-            timing = await companion.hold_on_ground(seconds)
+    async with (open_targets(endpoints, work_dir, lambda: clock.unix_epoch_s + clock.now()) as targets,
+                sitl_process(mission_file, base)):
+        companion = Companion(mission, targets, clock, FlyOptions(rate_hz=rate_hz, connect_timeout_s=60.0))
+        timing = await companion.hold_on_ground(seconds)
     return Run(n, rate_hz, timing)
 
 

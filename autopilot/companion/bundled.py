@@ -29,15 +29,16 @@ from autopilot.mission import Mission
 from autopilot.sitl_specs import sitl_config, vehicle_specs
 from link import CommandPolicy, Connection, MAVLinkMessage, TlogRecorder, Vehicle, mavlink, open_connection
 from sitl.clock import LOCKSTEP_UNIX_EPOCH_US, Lockstep, RealTime
+from sitl.config import DisturbanceConfig
 from sitl.faults import Faults, LinkFaults
 from sitl.physics import paper_disturbance
 from sitl.server import Ports, SitlServer
 
 from .clock import Clock
-from .vehicle_params import decode_param, encode_param
 from .recorder import Disturbance
 from .runner import Companion, FlyOptions, Target
 from .targets import LOOPBACK, free_port_block
+from .vehicle_params import decode_param, encode_param
 
 PORT_ATTEMPTS = 20
 # link's command timeouts are wall time; in lockstep the simulation runs several times faster, so an
@@ -67,7 +68,7 @@ class LockstepClock:
         while server.now_s < t - self._half_tick:
             sent = [v.endpoint.stats.tx_datagrams for v in server.vehicles]
             await server.step()
-            pending = max(v.endpoint.stats.tx_datagrams - n for v, n in zip(server.vehicles, sent))
+            pending = max(v.endpoint.stats.tx_datagrams - n for v, n in zip(server.vehicles, sent, strict=True))
             for _ in range(pending + 1):
                 await asyncio.sleep(0)
 
@@ -95,7 +96,7 @@ class SimulationClock:
         remaining = (t - self._server.now_s) / self._speedup
         if remaining > self._spin_s:
             await asyncio.sleep(remaining - self._spin_s)
-        while self._server.now_s < t - self._half_tick:
+        while self._server.now_s < t - self._half_tick:  # noqa: ASYNC110 - spin to the tick, an Event would add latency
             await asyncio.sleep(0)
 
 
@@ -172,16 +173,22 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
                 continue
             await server.start()
             stack.push_async_callback(server.stop)
-            d = mission.disturbance
             yield BundledVehicles(
                 server=server, clock=clock, lockstep=lockstep,
-                targets=[Target(s.name, c, v.sysid) for s, c, v in zip(specs, connections, server.vehicles)],
+                targets=[Target(s.name, c, v.sysid)
+                         for s, c, v in zip(specs, connections, server.vehicles, strict=True)],
                 origins={s.name: (s.start_ned_m[0], s.start_ned_m[1], mission.plant.ground_down_m) for s in specs},
-                disturbance=(lambda t: np.column_stack([paper_disturbance(
-                    t, d.onset_s, d.ramp_s, d.step_mps2, d.sine_amplitude_mps2, d.sine_rate_radps)] * 2))
-                if d.paper else None,
+                disturbance=_paper_disturbance(mission.disturbance),
             )
             return
+
+
+def _paper_disturbance(d: DisturbanceConfig) -> Disturbance | None:
+    """The paper's disturbance on north and east as a function of mission time (None if the mission has none)."""
+    if not d.paper:
+        return None
+    return lambda t: np.column_stack([paper_disturbance(
+        t, d.onset_s, d.ramp_s, d.step_mps2, d.sine_amplitude_mps2, d.sine_rate_radps)] * 2)
 
 
 async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, clock: Clock) -> Connection:

@@ -48,7 +48,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", choices=controller_names(), help="default: the mission's")
     p.add_argument("--gains", choices=["paper", "tuned"], help="gain set (default: the mission's)")
     p.add_argument("--rate", type=float, metavar="HZ",
-                   help="loop rate, 20..250 Hz (default: the mission's [fly] rate_hz, else [controller] rate_hz, else 100)")
+                   help="loop rate, 20..250 Hz (default: the mission's [fly] rate_hz, else [controller] rate_hz, "
+                        "else 100)")
     p.add_argument("--connect", action="append", default=[], metavar="NAME=URL",
                    help="vehicle NAME's autopilot at URL[#SYSID] (repeatable; default: the mission's url, "
                         "else the bundled SITL)")
@@ -85,8 +86,9 @@ def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
     if not low <= rate_hz <= high:
         where = "--rate" if args.rate is not None else f"{mission.source}: rate_hz (fly's loop rate)"
         raise UserError(f"{where}: expected a rate in {low:g}..{high:g} Hz, got {rate_hz:g}")
-    return FlyOptions(controller=mission.resolve_controller(args.controller), gains=mission.resolve_gains("fly", args.gains),
-                      rate_hz=rate_hz, delay_compensation=not args.no_delay_compensation)
+    return FlyOptions(controller=mission.resolve_controller(args.controller),
+                      gains=mission.resolve_gains("fly", args.gains), rate_hz=rate_hz,
+                      delay_compensation=not args.no_delay_compensation)
 
 
 def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:

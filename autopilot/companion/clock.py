@@ -46,5 +46,5 @@ class RealTimeClock:
         remaining = wall_deadline - time.monotonic()
         if remaining > self.spin_s:
             await asyncio.sleep(remaining - self.spin_s)
-        while time.monotonic() < wall_deadline:
+        while time.monotonic() < wall_deadline:  # noqa: ASYNC110 - spin the last sub-millisecond, as sleep overshoots
             await asyncio.sleep(0)

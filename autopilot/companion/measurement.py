@@ -19,6 +19,7 @@ import pymap3d
 from autopilot.control.loop import M_EUL, M_POS, M_RATE, M_SPEED, M_VEL
 from autopilot.control.rotation import Vector3, euler_rates
 from link import Attitude, Home, PositionNed
+
 assert (M_POS, M_VEL, M_EUL, M_RATE, M_SPEED) == (0, 3, 6, 9, 12), "MeasuredState.fill writes the row in order"
 
 

@@ -20,3 +20,6 @@ class FlyOptions:
     land_timeout_s: float = 240.0
     disarm_after_s: float = 5.0  # landed this long and still armed: disarm explicitly
     command_policy: CommandPolicy = CommandPolicy()
+
+
+DEFAULT_OPTIONS = FlyOptions()

@@ -15,8 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.formation import (REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, REF_YAW_RATE,
-                                         rigid_slot)
+from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_ACC, REF_YAW_RATE, rigid_slot
 from autopilot.control.loop import KIND_QUAD, M_EUL, M_POS
 from autopilot.control.trajectory import ReferenceSamples, Trajectory, quintic_coefficients
 from autopilot.formation_loop import FormationLoop
@@ -129,7 +128,7 @@ def path_tables(starts: np.ndarray, ends: np.ndarray, duration: float, dt: float
     """(n, ticks, REF_N): each vehicle's quintic from ``starts[i]`` to ``ends[i]``, sampled every ``dt``
     from ``first`` to ``duration``."""
     t = first + np.arange(int(round((duration - first) / dt)) + 1) * dt
-    return np.stack([Quintic(s, e, duration).evaluate(t).table() for s, e in zip(starts, ends)])
+    return np.stack([Quintic(s, e, duration).evaluate(t).table() for s, e in zip(starts, ends, strict=True)])
 
 
 def check_separation(tables: np.ndarray, names: list[str], dt: float, minimum_m: float = MIN_SEPARATION_M) -> None:

@@ -54,7 +54,8 @@ class Policies:
                                                                             mode)))
         await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=True)
 
-    async def _release(self, craft: Craft, mode: str | None, status: Status, policy: CommandPolicy | None = None) -> None:
+    async def _release(self, craft: Craft, mode: str | None, status: Status,
+                       policy: CommandPolicy | None = None) -> None:
         """Switch a vehicle to ``mode`` (None: RTL) while it is still flown, falling back to its hold mode;
         then stop its setpoints (if both were refused, its autopilot's offboard-loss failsafe takes over)."""
         hold = craft.setpoints.modes.hold

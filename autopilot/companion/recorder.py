@@ -69,7 +69,7 @@ class FlightRecorder:
     def start(self, t0: float, vehicles: list[Vehicle], states: list[MeasuredState]) -> None:
         """Record from now on; ``t0`` is mission t = 0 on the companion clock."""
         self.t0 = t0
-        for i, (vehicle, state) in enumerate(zip(vehicles, states)):
+        for i, (vehicle, state) in enumerate(zip(vehicles, states, strict=True)):
             self._subscriptions.append(vehicle.connection.subscribe(
                 self._handler(i, vehicle, state), system_id=vehicle.system_id, component_id=vehicle.component_id))
 
@@ -122,7 +122,8 @@ class FlightRecorder:
         traces = []
         for i, config in enumerate(loop.vehicles):
             ref = self.ref[k, i]
-            ref_pos = ref[:, REF_POS:REF_POS + 3] + ref[:, REF_VEL:REF_VEL + 3] * age + 0.5 * ref[:, REF_ACC:REF_ACC + 3] * age**2
+            ref_pos = (ref[:, REF_POS:REF_POS + 3] + ref[:, REF_VEL:REF_VEL + 3] * age
+                       + 0.5 * ref[:, REF_ACC:REF_ACC + 3] * age**2)
             pos = self._resample(self._positions[i], offsets[i], t, 3)
             yaw = self._resample(self._yaws[i], offsets[i], t, 1, unwrap=True)[:, 0]
             sp = self.sp[k, i]

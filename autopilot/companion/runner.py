@@ -31,7 +31,7 @@ from .control_tick import ControlTick
 from .craft import Craft, Status, Target
 from .flight_phase import AIRBORNE_PHASES, FlightPhase, Segment
 from .measurement import MeasuredState
-from .options import FlyOptions
+from .options import DEFAULT_OPTIONS, FlyOptions
 from .paths import raise_references
 from .policies import Policies
 from .recorder import Disturbance, FlightRecorder
@@ -56,14 +56,15 @@ class Companion(FlightScript, Policies, ControlTick):
     one, when known) goes to the plots.
     """
 
-    def __init__(self, mission: Mission, targets: Iterable[Target], clock: Clock, options: FlyOptions = FlyOptions(),
+    def __init__(self, mission: Mission, targets: Iterable[Target], clock: Clock, options: FlyOptions = DEFAULT_OPTIONS,
                  *, origins: Mapping[str, tuple[float, float, float]] | None = None, rover_point_reported: bool = False,
                  on_mission_start: MissionHook | None = None, disturbance: Disturbance | None = None) -> None:
         self.mission = mission
         self.clock = clock
         self.options = options
         self.loop = FormationLoop.from_mission(mission, controller=options.controller,
-                                               gains=mission.resolve_gains("fly", options.gains), rate_hz=options.rate_hz)
+                                               gains=mission.resolve_gains("fly", options.gains),
+                                               rate_hz=options.rate_hz)
         self.altitude_shift_m = raise_references(self.loop, mission)
         self.crafts = self._crafts(targets, origins, rover_point_reported)
         self._origins_known = origins is not None

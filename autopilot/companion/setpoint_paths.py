@@ -40,7 +40,7 @@ class SetpointPath(ABC):
         self.modes = modes
         self.stream: SetpointStream | None = None
 
-    async def prepare(self) -> None:
+    async def prepare(self) -> None:  # noqa: B027 - an optional hook: most paths need no check
         """Checks before streaming (``FlightError`` if the vehicle cannot fly these setpoints)."""
 
     @abstractmethod

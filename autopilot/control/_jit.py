@@ -46,7 +46,7 @@ if ENABLED:
         ENABLED = False
 
 if ENABLED:
-    _numba.config.CACHE_DIR = _cache_dir()
+    _numba.config.CACHE_DIR = _cache_dir()  # type: ignore[attr-defined]  # numba.config sets its names at import
 
     def jit(fn):
         """Compile ``fn`` in nopython mode, cached on disk (see the module docstring)."""
@@ -81,7 +81,7 @@ if ENABLED:
         def __call__(self, *args):
             return self.dispatcher(*args)
 
-        def __deepcopy__(self, memo) -> "FirstClassFunction":
+        def __deepcopy__(self, memo) -> FirstClassFunction:
             return self  # compiled code is immutable
 
     def jit_signature(signature):

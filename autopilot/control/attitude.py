@@ -33,6 +33,7 @@ def attitude_smc(euler, euler_rate, omega_r, sp_euler, sp_rate, sp_acc, state, g
     u_theta, _ = sts_axis(e_theta, theta_dot - sp_rate[1], sp_acc[1], state[1], gains[1], dt, adapt)
     u_psi, _ = sts_axis(e_psi, psi_dot - sp_rate[2], sp_acc[2], state[2], gains[2], dt, adapt)
     # (22), (24), (26): invert the rotational dynamics (4)-(6) with the nominal coefficients.
-    out_moment[0] = (u_phi - model[QUAD_A1] * theta_dot * psi_dot + model[QUAD_A2] * theta_dot * omega_r) / model[QUAD_B1]
+    out_moment[0] = ((u_phi - model[QUAD_A1] * theta_dot * psi_dot + model[QUAD_A2] * theta_dot * omega_r)
+                     / model[QUAD_B1])
     out_moment[1] = (u_theta - model[QUAD_A3] * phi_dot * psi_dot + model[QUAD_A4] * phi_dot * omega_r) / model[QUAD_B2]
     out_moment[2] = (u_psi - model[QUAD_A5] * phi_dot * theta_dot) / model[QUAD_B3]

@@ -154,7 +154,7 @@ class AxisGains:
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
-    def guard_for_slope(self, ratio: float) -> "AxisGains":
+    def guard_for_slope(self, ratio: float) -> AxisGains:
         """This axis with the guard band at which the terminal term's slope at e = 0 is
         ``ratio * k_e``: the band ``|e| < guard`` where the C1 blend replaces sig(e)^gamma.
 
@@ -168,7 +168,7 @@ class AxisGains:
         guard = (slope / (ratio * self.k_e)) ** (1.0 / (1.0 - self.gamma))
         return dataclasses.replace(self, guard=guard)
 
-    def linear(self) -> "AxisGains":
+    def linear(self) -> AxisGains:
         """The same axis without the terminal term (AST-SMC's linear surface)."""
         return dataclasses.replace(self, k_term=0.0)
 
@@ -221,7 +221,7 @@ class PositionGains:
     def pack(self) -> np.ndarray:
         return _pack_axes((self.x, self.y, self.z))
 
-    def linear(self) -> "PositionGains":
+    def linear(self) -> PositionGains:
         """AST-SMC: the same gains on linear sliding surfaces."""
         return PositionGains(self.x.linear(), self.y.linear(), self.z.linear())
 

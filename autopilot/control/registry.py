@@ -21,12 +21,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ._jit import ENABLED, jit_signature
 from .params import GainSet
 
+STEP_SIG: Any
 if ENABLED:
     from numba import types as _types
 
@@ -65,7 +67,7 @@ class PositionController:
     def gains_row(self, gain_set: GainSet) -> np.ndarray:
         return np.ascontiguousarray(self.pack_gains(gain_set), dtype=np.float64).ravel()
 
-    def __deepcopy__(self, memo) -> "PositionController":
+    def __deepcopy__(self, memo) -> PositionController:
         return self  # registry entries are immutable and shared
 
 

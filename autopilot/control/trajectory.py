@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -107,6 +107,7 @@ class WaypointPath(Trajectory):
     times: np.ndarray
     yaws: np.ndarray
     duration: float
+    _coeffs: np.ndarray = field(repr=False, compare=False)  # (segments, 6, 4) quintic coefficients
 
     def __init__(self, points, times=None, *, speed: float | None = None, yaws=None):
         pts = np.asarray(points, dtype=float)
@@ -132,7 +133,8 @@ class WaypointPath(Trajectory):
             vel[1:-1] = (knots[2:] - knots[:-2]) / (self.times[2:] - self.times[:-2])[:, None]
         zero = np.zeros(knots.shape[1])
         coeffs = [
-            quintic_coefficients(knots[k], vel[k], zero, knots[k + 1], vel[k + 1], zero, self.times[k + 1] - self.times[k])
+            quintic_coefficients(knots[k], vel[k], zero, knots[k + 1], vel[k + 1], zero,
+                                 self.times[k + 1] - self.times[k])
             for k in range(pts.shape[0] - 1)
         ]
         object.__setattr__(self, "_coeffs", np.stack(coeffs))  # (segments, 6, 4)
@@ -145,7 +147,8 @@ class WaypointPath(Trajectory):
         p = sum(c[:, k] * tau**k for k in range(6))
         v = sum(k * c[:, k] * tau ** (k - 1) for k in range(1, 6))
         a = sum(k * (k - 1) * c[:, k] * tau ** (k - 2) for k in range(2, 6))
-        return ReferenceSamples(t=t, pos=p[:, :3], vel=v[:, :3], acc=a[:, :3], yaw=p[:, 3], yaw_rate=v[:, 3], yaw_acc=a[:, 3])
+        return ReferenceSamples(t=t, pos=p[:, :3], vel=v[:, :3], acc=a[:, :3], yaw=p[:, 3], yaw_rate=v[:, 3],
+                                yaw_acc=a[:, 3])
 
 
 @dataclass(frozen=True)

@@ -45,7 +45,7 @@ def nominal_references(mission: Mission, t: np.ndarray) -> dict[str, ReferenceSa
     refs: dict[str, ReferenceSamples] = {}
     for v in mission.ordered_vehicles():
         trajectory = mission.trajectory_for(v)
-        ref = trajectory.evaluate(t) if trajectory is not None else slot_reference(refs[v.follow], v.offset_m)
+        ref = trajectory.evaluate(t) if trajectory is not None else slot_reference(refs[v.slot()[0]], v.slot()[1])
         if v.type == "rover":
             pos, vel, acc = ref.pos.copy(), ref.vel.copy(), ref.acc.copy()
             pos[:, 2], vel[:, 2], acc[:, 2] = mission.plant.ground_down_m, 0.0, 0.0

@@ -29,7 +29,7 @@ class Camera:
     footprint_m: tuple[float, float] | None  # fixed across, along size
 
     @classmethod
-    def from_config(cls, cfg: CameraConfig) -> "Camera":
+    def from_config(cls, cfg: CameraConfig) -> Camera:
         fov = None if cfg.fov_deg is None else (math.radians(cfg.fov_deg[0]), math.radians(cfg.fov_deg[1]))
         return cls(fov_rad=fov, footprint_m=cfg.footprint_m)
 

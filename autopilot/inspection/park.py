@@ -8,6 +8,7 @@ the key (or file and feature) and the row.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import dataclass
@@ -201,7 +202,7 @@ def build_park(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> Park:
     rows, azimuth = _parametric_rows(cfg) if cfg.rows is not None else _surveyed_rows(cfg, frame, mission_dir)
     across = np.array([-math.sin(azimuth), math.cos(azimuth)])
     rows.sort(key=lambda r: float(np.asarray(r[0].centroid.coords[0]) @ across))
-    for (a, wa), (b, wb) in zip(rows, rows[1:], strict=False):
+    for (a, wa), (b, wb) in itertools.pairwise(rows):
         if a.intersects(b):
             raise ConfigError(f"{wb}: overlaps {wa}")
     return Park(rows=tuple(PanelRow(i + 1, p, w) for i, (p, w) in enumerate(rows)), azimuth_rad=azimuth,

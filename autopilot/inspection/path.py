@@ -46,7 +46,7 @@ class KinematicLimits:
     accel_mps2: float
     yaw_rate_radps: float
 
-    def scaled(self, factor: float) -> "KinematicLimits":
+    def scaled(self, factor: float) -> KinematicLimits:
         return KinematicLimits(self.speed_mps * factor, self.accel_mps2 * factor, self.yaw_rate_radps * factor)
 
 
@@ -67,8 +67,8 @@ def _piece_heading(theta0, kappa0, dkappa, length, sigma):
 def _piece_offset(theta0, kappa0, dkappa, length, sigma) -> np.ndarray:
     """(n, 2) north-east displacement after ``sigma`` along a piece (Gauss-Legendre quadrature)."""
     sigma = np.asarray(sigma, dtype=float)[..., None]
-    theta, _, _ = _piece_heading(*(np.asarray(a, dtype=float)[..., None] for a in (theta0, kappa0, dkappa, length)),
-                                 sigma * _GL_U)
+    theta0, kappa0, dkappa, length = (np.asarray(a, dtype=float)[..., None] for a in (theta0, kappa0, dkappa, length))
+    theta, _, _ = _piece_heading(theta0, kappa0, dkappa, length, sigma * _GL_U)
     return np.stack([(np.cos(theta) * _GL_W).sum(-1), (np.sin(theta) * _GL_W).sum(-1)], axis=-1) * sigma
 
 
@@ -201,8 +201,7 @@ def _speed_phases(zones: list[tuple[float, float | None]], cruise: float, accel:
             if v is None:
                 prev = math.sqrt(prev * prev + reach * length)
             else:
-                speeds[i] = min(v, prev)
-                prev = speeds[i]
+                prev = speeds[i] = min(v, prev)
     phases, t, s = [], 0.0, 0.0
 
     def add(v0: float, v1: float, duration: float) -> None:
@@ -212,12 +211,18 @@ def _speed_phases(zones: list[tuple[float, float | None]], cruise: float, accel:
             t += duration
             s += 0.5 * (v0 + v1) * duration
 
+    def known(i: int) -> float:  # a free zone lies between fixed ones (or the ends)
+        v = speeds[i]
+        if v is None:
+            raise ValueError(f"speed zone {i} has no speed")
+        return v
+
     for i, (length, _) in enumerate(zones):
         if i in fixed:
-            add(speeds[i], speeds[i], length / speeds[i])
+            add(known(i), known(i), length / known(i))
             continue
-        v_in = speeds[i - 1] if i > 0 else 0.0
-        v_out = speeds[i + 1] if i + 1 < len(zones) else 0.0
+        v_in = known(i - 1) if i > 0 else 0.0
+        v_out = known(i + 1) if i + 1 < len(zones) else 0.0
         plateau = min(cruise, math.sqrt((reach * length + v_in**2 + v_out**2) / 2.0))
         ramp_up = SMOOTHSTEP_PEAK * (plateau - v_in) / accel
         ramp_down = SMOOTHSTEP_PEAK * (plateau - v_out) / accel
@@ -303,7 +308,7 @@ def plan_path(waypoints, cruise_mps: float, limits: KinematicLimits, slots: np.n
     straight_to(wp[-1, :2])
     knot_s[-1] = s
     phases = _speed_phases(zones, cruise, lim.accel_mps2)
-    piece_lengths, p0, theta0, kappa0, dkappa = (np.array(column) for column in zip(*seg))
+    piece_lengths, p0, theta0, kappa0, dkappa = (np.array(column) for column in zip(*seg, strict=True))
     return PlannedPath(
         waypoints=wp, seg_s0=np.concatenate([[0.0], np.cumsum(piece_lengths[:-1])]), seg_p0=p0, seg_theta0=theta0,
         seg_kappa0=kappa0, seg_dkappa=dkappa, seg_length=piece_lengths, knot_s=knot_s, knot_down=wp[:, 2].copy(),

@@ -12,9 +12,10 @@ formation's trail and ``run_in_m``.  Errors are ``ConfigError`` naming the key.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, Sequence
+from typing import Protocol
 
 import numpy as np
 from shapely.geometry import Polygon
@@ -34,10 +35,14 @@ ALONGSIDE_ITERATIONS = 4  # fixed-point steps matching a rover's trench time to 
 class VehicleRole(Protocol):
     """What planning reads of a vehicle (``autopilot.mission.VehicleConfig`` is one)."""
 
-    name: str
-    type: str
-    follow: str | None
-    offset_m: tuple[float, float, float] | None
+    @property
+    def name(self) -> str: ...
+    @property
+    def type(self) -> str: ...
+    @property
+    def follow(self) -> str | None: ...
+    @property
+    def offset_m(self) -> tuple[float, float, float] | None: ...
 
 
 @dataclass(frozen=True)
@@ -201,7 +206,7 @@ def plan_inspection(cfg: InspectionConfig, vehicles: Sequence[VehicleRole], miss
         raise ConfigError(f"inspection.ground_speed_mps: {cfg.ground_speed_mps:g} m/s exceeds "
                           f"inspection.limits.quad_speed_mps = {lim.quad_speed_mps:g}")
     _check_side_overlap(cfg, camera, park.pitch_m, 1 + len(followers))
-    offsets = dict(zip(followers, formation_offsets(cfg.formation, len(followers), park.pitch_m)))
+    offsets = dict(zip(followers, formation_offsets(cfg.formation, len(followers), park.pitch_m), strict=True))
     slots = np.array([(0.0, 0.0), *[(f, r) for f, r, _ in offsets.values()]])
     if cfg.leader_path_file is not None:
         key = "inspection.leader_path_file"

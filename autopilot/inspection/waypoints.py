@@ -43,7 +43,7 @@ def plan_document(points: np.ndarray, yaw_deg: np.ndarray, home: tuple[float, fl
          "params": [0, 0, 0, float(yaw) % 360.0, float(lat), float(lon), float(alt)],
          "autoContinue": True, "doJumpId": i + 1, "Altitude": float(alt), "AltitudeMode": 1,
          "AMSLAltAboveTerrain": None}
-        for i, ((lat, lon, alt), yaw) in enumerate(zip(points, yaw_deg))
+        for i, ((lat, lon, alt), yaw) in enumerate(zip(points, yaw_deg, strict=True))
     ]
     return {
         "fileType": "Plan",
