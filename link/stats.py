@@ -1,10 +1,11 @@
-"""Traffic counters kept per connection and per remote component."""
+"""Traffic counters kept per connection, per remote component and per vehicle handle."""
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
-__all__ = ["ComponentStats", "ConnectionStats", "Source"]
+__all__ = ["ComponentStats", "ConnectionStats", "RateWindow", "Source", "VehicleStats"]
 
 Source = tuple[int, int]
 """A MAVLink sender address: ``(system_id, component_id)``."""
@@ -69,3 +70,42 @@ class ConnectionStats:
         for (system_id, _), stats in self.components.items():
             lost[system_id] = lost.get(system_id, 0) + stats.lost_messages
         return lost
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleStats:
+    """Snapshot of a vehicle's link statistics."""
+
+    rx_messages: int
+    rx_rate_hz: float
+    last_seen_age_s: float | None
+    lost_messages: int
+    loss_ratio: float
+    rejected_non_finite: int
+    link_losses: int
+
+
+class RateWindow:
+    """Message rate over a sliding time window."""
+
+    def __init__(self, window_s: float) -> None:
+        self._window_s = window_s
+        self._times: deque[float] = deque()
+        self._first: float | None = None
+
+    def add(self, t: float) -> None:
+        if self._first is None:
+            self._first = t
+        self._times.append(t)
+        self._forget_before(t - self._window_s)
+
+    def rate(self, now: float) -> float:
+        if self._first is None:
+            return 0.0
+        self._forget_before(now - self._window_s)
+        span = min(self._window_s, now - self._first)
+        return len(self._times) / span if span > 0 else 0.0
+
+    def _forget_before(self, t: float) -> None:
+        while self._times and self._times[0] < t:
+            self._times.popleft()

@@ -107,3 +107,14 @@ async def test_stopped_stream_sends_nothing_more(vehicle: Vehicle, fake: FakeAut
     assert stream.sent_count == sent
     with pytest.raises(RuntimeError, match="stopped"):
         stream.update((1.0, 0.0, 0.0, 0.0), 0.5)
+
+
+async def test_closing_a_vehicle_stops_only_its_own_streams(connection: Connection) -> None:
+    first, second = Vehicle(connection, system_id=1), Vehicle(connection, system_id=2)
+    first_streams = [first.stream_attitude(10), first.stream_velocity(10)]
+    second_stream = second.stream_position(10)
+    first.close()
+    assert not any(stream.running for stream in first_streams)
+    assert second_stream.running
+    second.close()
+    assert not second_stream.running

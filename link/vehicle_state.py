@@ -1,0 +1,320 @@
+"""What a vehicle handle hears: telemetry, link health, clock sync, and waiting on them.
+
+:class:`VehicleState` is the receiving half of :class:`link.vehicle.Vehicle`:
+it subscribes to one ``(system_id, component_id)`` on a connection, keeps the
+latest accepted sample of each telemetry type, routes COMMAND_ACKs to the
+command channel, answers and sends TIMESYNC, watches for link loss and lets
+callers await predicates, re-evaluated whenever a message from the vehicle
+arrives or the link state changes.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable
+from typing import Self, TypeVar
+
+from .commands import CommandChannel, CommandPolicy
+from .connection import Connection
+from .dialect import LandedState, MAVLinkMessage, mavlink
+from .errors import LinkError, LinkTimeout
+from .stats import ComponentStats, RateWindow, Source, VehicleStats
+from .telemetry import (
+    TELEMETRY_DECODERS,
+    Attitude,
+    Battery,
+    ExtendedState,
+    GlobalPosition,
+    Gps,
+    Heartbeat,
+    Home,
+    PositionNed,
+    Sample,
+    SysStatus,
+    is_finite,
+)
+from .timesync import ClockSync
+
+__all__ = ["VehicleState"]
+
+_log = logging.getLogger("link.vehicle")  # the vehicle handle's logger, whichever module of it logs
+
+_S = TypeVar("_S", bound=Sample)
+
+_DEFAULT_COMMAND_POLICY = CommandPolicy()
+_RATE_WINDOW_S = 2.0
+
+
+class VehicleState:
+    """Receiving side of a vehicle handle; see :class:`link.vehicle.Vehicle` for the parameters."""
+
+    def __init__(
+        self,
+        connection: Connection,
+        system_id: int = 1,
+        component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+        link_timeout_s: float = 1.5,
+        command_policy: CommandPolicy = _DEFAULT_COMMAND_POLICY,
+    ) -> None:
+        self.connection = connection
+        self.system_id = system_id
+        self.component_id = component_id
+        self.name = f"vehicle {system_id}/{component_id}"
+        self.link_timeout_s = link_timeout_s
+        self.command_policy = command_policy
+        self._clock = clock
+        self._latest: dict[type[Sample], Sample] = {}
+        self._waiters: list[tuple[Callable[[Self], bool], asyncio.Future[None]]] = []
+        self._commands = CommandChannel(connection, self.source, self.name)
+        self._clock_sync = ClockSync()
+        self._rx_messages = 0
+        self._rejected_non_finite = 0
+        self._link_losses = 0
+        self._last_rx: float | None = None
+        self._rx_rate = RateWindow(_RATE_WINDOW_S)
+        self._timesync_task: asyncio.Task[None] | None = None
+        self._subscription = connection.subscribe(self._handle_message, system_id=system_id, component_id=component_id)
+        self._watchdog = connection.spawn(self._watch_link(), name=f"{self.name} link watchdog")
+
+    @property
+    def source(self) -> Source:
+        """``(system_id, component_id)``."""
+        return self.system_id, self.component_id
+
+    def close(self) -> None:
+        """Stop listening and watching, fail pending waits (the connection stays open)."""
+        for _, future in self._waiters:
+            if not future.done():
+                future.set_exception(LinkError(f"{self.name} was closed"))
+        self._subscription.unsubscribe()
+        self._watchdog.cancel()
+        if self._timesync_task is not None:
+            self._timesync_task.cancel()
+
+    # ------------------------------------------------------------ telemetry
+
+    def latest(self, sample_type: type[_S]) -> _S | None:
+        """Most recent accepted sample of ``sample_type``."""
+        sample = self._latest.get(sample_type)
+        return sample if isinstance(sample, sample_type) else None
+
+    @property
+    def heartbeat(self) -> Heartbeat | None:
+        return self.latest(Heartbeat)
+
+    @property
+    def position_ned(self) -> PositionNed | None:
+        return self.latest(PositionNed)
+
+    @property
+    def attitude(self) -> Attitude | None:
+        return self.latest(Attitude)
+
+    @property
+    def global_position(self) -> GlobalPosition | None:
+        return self.latest(GlobalPosition)
+
+    @property
+    def battery(self) -> Battery | None:
+        """Latest BATTERY_STATUS (of whichever battery reported last)."""
+        return self.latest(Battery)
+
+    @property
+    def gps(self) -> Gps | None:
+        return self.latest(Gps)
+
+    @property
+    def sys_status(self) -> SysStatus | None:
+        return self.latest(SysStatus)
+
+    @property
+    def home(self) -> Home | None:
+        return self.latest(Home)
+
+    @property
+    def extended_state(self) -> ExtendedState | None:
+        return self.latest(ExtendedState)
+
+    @property
+    def armed(self) -> bool | None:
+        heartbeat = self.heartbeat
+        return heartbeat.armed if heartbeat is not None else None
+
+    @property
+    def mode(self) -> str | None:
+        heartbeat = self.heartbeat
+        return heartbeat.mode if heartbeat is not None else None
+
+    @property
+    def landed_state(self) -> LandedState | None:
+        state = self.extended_state
+        return state.landed_state if state is not None else None
+
+    # ------------------------------------------------------------ link
+
+    @property
+    def link_ok(self) -> bool:
+        """Whether a message arrived within the last ``link_timeout_s``."""
+        return self._last_rx is not None and self._clock() - self._last_rx < self.link_timeout_s
+
+    @property
+    def stats(self) -> VehicleStats:
+        now = self._clock()
+        component = self.connection.stats.components.get(self.source, ComponentStats())
+        return VehicleStats(
+            rx_messages=self._rx_messages,
+            rx_rate_hz=self._rx_rate.rate(now),
+            last_seen_age_s=None if self._last_rx is None else now - self._last_rx,
+            lost_messages=component.lost_messages,
+            loss_ratio=component.loss_ratio,
+            rejected_non_finite=self._rejected_non_finite,
+            link_losses=self._link_losses,
+        )
+
+    async def _watch_link(self) -> None:
+        poll_s = self.link_timeout_s / 10
+        link_was_ok = self.link_ok
+        while True:
+            await asyncio.sleep(poll_s)
+            link_ok = self.link_ok
+            if link_ok != link_was_ok:
+                link_was_ok = link_ok
+                if not link_ok:
+                    self._link_losses += 1
+                    _log.warning("%s: link lost (nothing received for %.1f s)", self.name, self.link_timeout_s)
+                self._notify()
+
+    # ------------------------------------------------------------ time sync
+
+    def start_timesync(self, rate_hz: float = 1.0) -> None:
+        """Send TIMESYNC requests at ``rate_hz`` (idempotent); see :mod:`link.timesync` for the method."""
+        if rate_hz <= 0:
+            raise ValueError(f"timesync rate must be positive, got {rate_hz}")
+        if self._timesync_task is None:
+            self._timesync_task = self.connection.spawn(
+                self._send_timesync(1.0 / rate_hz), name=f"{self.name} timesync"
+            )
+
+    async def _send_timesync(self, period_s: float) -> None:
+        while True:
+            ts1 = self._now_ns()
+            self._clock_sync.request_sent(ts1)
+            self.connection.send(mavlink.MAVLink_timesync_message(0, ts1), target=self.source)
+            await asyncio.sleep(period_s)
+
+    @property
+    def clock_offset_s(self) -> float | None:
+        """Vehicle boot clock minus local clock (from TIMESYNC), seconds."""
+        return self._clock_sync.offset_s
+
+    @property
+    def link_delay_estimate_s(self) -> float | None:
+        """Smoothed one-way delay of telemetry from the vehicle, seconds (``None`` before TIMESYNC replies)."""
+        return self._clock_sync.link_delay_s
+
+    @property
+    def round_trip_s(self) -> float | None:
+        """Latest TIMESYNC round-trip time, seconds."""
+        return self._clock_sync.round_trip_s
+
+    def to_local_time(self, time_boot_ms: int) -> float | None:
+        """A vehicle ``time_boot_ms`` on the local clock, once TIMESYNC gave the offset."""
+        return self._clock_sync.to_local_time(time_boot_ms / 1000)
+
+    def _now_ns(self) -> int:
+        return round(self._clock() * 1e9)
+
+    def _handle_timesync(self, message: MAVLinkMessage) -> None:
+        if message.tc1 == 0:  # the vehicle asks for our time
+            self.connection.send(mavlink.MAVLink_timesync_message(self._now_ns(), message.ts1), target=self.source)
+        else:
+            self._clock_sync.on_response(message.tc1, message.ts1, self._now_ns())
+
+    # ------------------------------------------------------------ receive
+
+    def _handle_message(self, message: MAVLinkMessage) -> None:
+        now = self._clock()
+        self._rx_messages += 1
+        self._last_rx = now
+        self._rx_rate.add(now)
+        message_type = message.get_type()
+        if message_type == "COMMAND_ACK":
+            self._commands.handle_ack(message)
+        elif message_type == "TIMESYNC":
+            self._handle_timesync(message)
+        else:
+            decoder = TELEMETRY_DECODERS.get(message_type)
+            if decoder is not None:
+                self._store(decoder(message, now))
+        self._notify()
+
+    def _store(self, sample: Sample | None) -> None:
+        if sample is None:
+            return
+        if not is_finite(sample):
+            self._rejected_non_finite += 1
+            return
+        self._latest[type(sample)] = sample
+        if sample.time_boot_ms is not None:
+            self._clock_sync.on_timestamp(sample.time_boot_ms / 1000, sample.received_at)
+
+    def _notify(self: Self) -> None:
+        for predicate, future in tuple(self._waiters):
+            if future.done():
+                continue
+            try:
+                satisfied = predicate(self)
+            except Exception as error:
+                future.set_exception(error)
+                continue
+            if satisfied:
+                future.set_result(None)
+
+    # ------------------------------------------------------------ waiting
+
+    async def wait_for(
+        self, predicate: Callable[[Self], bool], timeout: float | None, description: str = "condition"
+    ) -> None:
+        """Return once ``predicate(vehicle)`` holds; raise :class:`LinkTimeout` after ``timeout`` seconds."""
+        if predicate(self):
+            return
+        waiter = (predicate, self.connection.create_future())
+        self._waiters.append(waiter)
+        try:
+            async with asyncio.timeout(timeout):
+                await waiter[1]
+        except TimeoutError:
+            assert timeout is not None
+            raise LinkTimeout(self.name, description, timeout) from None
+        finally:
+            self._waiters.remove(waiter)
+
+    async def wait_heartbeat(self, timeout: float | None = None) -> Heartbeat:
+        """The next HEARTBEAT from the vehicle."""
+        previous = self.heartbeat
+        await self.wait_for(lambda v: v.heartbeat is not previous, timeout, "HEARTBEAT")
+        heartbeat = self.heartbeat
+        assert heartbeat is not None
+        return heartbeat
+
+    async def wait_armed(self, armed: bool = True, timeout: float | None = None) -> None:
+        """Until the HEARTBEAT armed flag equals ``armed``."""
+        await self.wait_for(lambda v: v.armed is armed, timeout, "armed" if armed else "disarmed")
+
+    async def wait_mode(self, name: str, timeout: float | None = None) -> None:
+        """Until the HEARTBEAT reports mode ``name``."""
+        wanted = name.upper()
+        await self.wait_for(lambda v: v.mode == wanted, timeout, f"mode {wanted}")
+
+    async def wait_landed_state(self, state: LandedState | int | str, timeout: float | None = None) -> None:
+        """Until EXTENDED_SYS_STATE reports ``state`` (enum, number or name such as ``"IN_AIR"``)."""
+        wanted = LandedState[state.upper()] if isinstance(state, str) else LandedState(state)
+        await self.wait_for(lambda v: v.landed_state is wanted, timeout, f"landed state {wanted.name}")
+
+    async def wait_link_lost(self, timeout: float | None = None) -> None:
+        """Until no message arrived for ``link_timeout_s`` (returns at once if the link is not up)."""
+        await self.wait_for(lambda v: not v.link_ok, timeout, "link loss")
