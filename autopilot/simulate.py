@@ -20,11 +20,10 @@ from autopilot.inprocess import SimResult, simulate
 from sitl import kernel as K
 
 from .errors import UserError
-from .inspection.coverage import CoverageReport, track_coverage
-from .inspection.maps import write_coverage_map
-from .metrics import VehicleTrace, controller_metrics
+from .metrics import VehicleTrace
 from .mission import Mission, load_mission
-from .report import print_report, write_metrics, write_plots
+from .report import print_report
+from .run_report import run_metrics, write_run
 
 
 def traces_from_result(result: SimResult) -> list[VehicleTrace]:
@@ -70,21 +69,11 @@ def run_simulation(mission: Mission, controllers: list[str], *, gains: str | Non
                            predict_horizon_s=delay_ms / 1000.0 if compensate_delay else 0.0,
                            progress=_progress_callback(progress, task))
             traces = traces_from_result(res)
-            results[c] = controller_metrics(traces, mission.report.at_s, mission.disturbance.onset_s,
-                                            mission.report.settle_band_m, mission.duration_s)
+            results[c] = run_metrics(mission, traces, mission.duration_s)
             results[c]["realtime_factor"] = res.realtime_factor
             results[c]["rate_hz"] = res.rate_hz
             runs[c], raw[c] = traces, res
     return results, runs, raw
-
-
-def coverage_reports(mission: Mission, runs: dict[str, list[VehicleTrace]]) -> dict[str, CoverageReport]:
-    """Panel area imaged by the quads' flown footprints, per controller; {} without [inspection]."""
-    if mission.inspection is None:
-        return {}
-    plan = mission.inspection_plan
-    return {c: track_coverage(plan.park, plan.camera, [(tr.t, tr.pos, tr.yaw) for tr in traces if tr.kind == "quad"])
-            for c, traces in runs.items()}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -115,8 +104,6 @@ def run(args: argparse.Namespace) -> int:
     results, runs, raw = run_simulation(mission, controllers, gains=gains, rate_hz=rate, delay_ms=args.delay_ms,
                                         seed=args.seed, console=console, show_progress=console.is_terminal,
                                         compensate_delay=args.compensate_delay)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     print_report(console, mission.name, results, mission.report.at_s)
     for c, res in raw.items():
         console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "
@@ -124,17 +111,6 @@ def run(args: argparse.Namespace) -> int:
                       f"delay {res.delay_ms:g} ms")
     extra = {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
              "delay_compensation": args.compensate_delay}
-    coverage = coverage_reports(mission, runs)
-    for c, report in coverage.items():
-        console.print(f"{c}: {report.fraction:.2%} of the panel area imaged, {len(report.gaps)} gaps")
-    if coverage:
-        extra["coverage"] = {c: report.as_json() for c, report in coverage.items()}
-    write_metrics(out / "metrics.json", mission.name, results, extra)
-    console.print(f"wrote {out / 'metrics.json'}")
-    if not args.no_plots:
-        files = write_plots(out, mission.name, runs, mission.disturbance.onset_s)
-        files += [write_coverage_map(out / f"coverage_{c}.png", mission.inspection_plan, report,
-                                     {tr.name: tr.pos[:, :2] for tr in runs[c] if tr.kind == "quad"}, mission.name)
-                  for c, report in coverage.items()]
-        console.print(f"wrote {len(files)} plots to {out}/")
+    write_run(console, args.out, mission, runs, results, extra, plots=not args.no_plots)
+    console.print(f"wrote {args.out / 'metrics.json'}")
     return 0

@@ -26,11 +26,9 @@ from rich.table import Table
 
 from autopilot.control.registry import controller_names
 from autopilot.errors import UserError
-from autopilot.inspection.coverage import CoverageReport, track_coverage
-from autopilot.inspection.maps import write_coverage_map
-from autopilot.metrics import controller_metrics
 from autopilot.mission import Mission, load_mission
-from autopilot.report import print_report, write_metrics, write_plots
+from autopilot.report import print_report
+from autopilot.run_report import run_metrics, write_run
 
 from .clock import Clock, RealTimeClock
 from .errors import FlightError
@@ -189,8 +187,7 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
         return
     duration = float(result.traces[0].t[-1])
     report_at = tuple(t for t in mission.report.at_s if t <= duration)
-    metrics = controller_metrics(result.traces, report_at, mission.disturbance.onset_s, mission.report.settle_band_m,
-                                 max(duration, 1e-9))
+    metrics = run_metrics(mission, result.traces)
     metrics["realtime_factor"] = result.realtime_factor
     metrics["rate_hz"] = result.rate_hz
     results = {result.controller: metrics}
@@ -203,15 +200,9 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
                   f"p99 {timing['step_p99_us']:.0f} us, lateness p99 {timing['lateness_p99_us']:.0f} us; "
                   f"references raised {result.altitude_shift_m:g} m; delay compensation "
                   f"{'on' if result.delay_compensation else 'off'}")
-    extra = _metrics_extra(result, bundled, source, timing)
-    coverage = _coverage(mission, result)
-    if coverage is not None:
-        console.print(f"{coverage.fraction:.2%} of the panel area imaged, {len(coverage.gaps)} gaps")
-        extra["coverage"] = {result.controller: coverage.as_json()}
-    write_metrics(out / "metrics.json", mission.name, results, extra)
+    write_run(console, out, mission, {result.controller: result.traces}, results,
+              _metrics_extra(result, bundled, source, timing), plots=plots)
     console.print(f"wrote {out / 'metrics.json'} and {len(list(out.glob('*.tlog')))} .tlog files")
-    if plots:
-        _write_plots(console, result, coverage, out)
 
 
 def _ms(value: float | None) -> str:
@@ -238,21 +229,3 @@ def _metrics_extra(result: FlightResult, bundled: BundledSettings | None, source
         "link_loss": bundled.loss if bundled is not None else None, "altitude_shift_m": result.altitude_shift_m,
         "link": result.link, "loop": timing,
     }
-
-
-def _write_plots(console: Console, result: FlightResult, coverage: CoverageReport | None, out: Path) -> None:
-    mission = result.mission
-    files = write_plots(out, mission.name, {result.controller: result.traces}, mission.disturbance.onset_s)
-    if coverage is not None:
-        files.append(write_coverage_map(out / f"coverage_{result.controller}.png", mission.inspection_plan, coverage,
-                                        {tr.name: tr.pos[:, :2] for tr in result.traces if tr.kind == "quad"},
-                                        mission.name))
-    console.print(f"wrote {len(files)} plots to {out}/")
-
-
-def _coverage(mission: Mission, result: FlightResult) -> CoverageReport | None:
-    """Panel area the quads' flown camera footprints imaged (inspection missions, as `simulate`)."""
-    if mission.inspection is None:
-        return None
-    plan = mission.inspection_plan
-    return track_coverage(plan.park, plan.camera, [(tr.t, tr.pos, tr.yaw) for tr in result.traces if tr.kind == "quad"])

@@ -6,14 +6,14 @@ import json
 
 import numpy as np
 import pytest
+from inspection_helpers import INSPECTION_MISSIONS, MISSIONS, SHIPPED
 from rich.console import Console
 
 from autopilot.cli import main
 from autopilot.inspection.checks import check_mission
 from autopilot.mission import load_mission
-from autopilot.simulate import coverage_reports, run_simulation
-
-from inspection_helpers import INSPECTION_MISSIONS, MISSIONS, SHIPPED
+from autopilot.run_report import flown_coverage
+from autopilot.simulate import run_simulation
 
 MAX_QUAD_ERROR_M = 0.1
 
@@ -62,7 +62,7 @@ def test_every_quad_tracks_its_reference(flown, name):
 
 def test_small_park_coverage(flown):
     mission, runs, _ = flown["solar-small"]
-    report = coverage_reports(mission, runs)["ansts"]
+    report = flown_coverage(mission, runs)["ansts"]
     assert report.fraction >= 0.98, f"coverage {report.fraction:.2%}, gaps {report.gaps}"
     assert len(report.per_row) == 6
 
@@ -70,7 +70,7 @@ def test_small_park_coverage(flown):
 def test_large_park_coverage_under_gusts(flown):
     mission, runs, _ = flown["solar-large"]
     assert mission.disturbance.gust is not None
-    report = coverage_reports(mission, runs)["ansts"]
+    report = flown_coverage(mission, runs)["ansts"]
     assert report.fraction >= mission.inspection.min_coverage, f"coverage {report.fraction:.2%}"
 
 
