@@ -10,6 +10,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from .control.registry import controller_names
+
 TARGETS = {
     "simulate": ("autopilot.bench", "in-process simulator: real-time factor per controller and rate"),
     "sitl": ("sitl.bench", "bundled SITL: physics and telemetry rates, CPU, maximum speedup"),
@@ -44,14 +46,13 @@ def run(args: argparse.Namespace) -> int:
 def add_simulate_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", nargs="?", type=Path, default=DEFAULT_MISSION, help="mission (default: paper spiral)")
     p.add_argument("--rates", default="1000,250,100", help="comma-separated loop rates in Hz")
-    p.add_argument("--controllers", default="ansts,ast,pid", help="comma-separated controllers")
+    p.add_argument("--controllers", default=",".join(controller_names()), help="comma-separated controllers")
     p.add_argument("--repeat", type=int, default=3, help="runs per cell; the best is reported")
 
 
 def run_simulate(args: argparse.Namespace) -> int:
     from autopilot.inprocess import simulate, warm_up
 
-    from .control.registry import controller_names
     from .errors import UserError
     from .mission import load_mission
 
