@@ -19,6 +19,7 @@ GCS_SYSTEM = 255
 OFFBOARD_MAIN_MODE = 6
 LAND = (4, 6)  # PX4 AUTO.LAND main, sub mode
 LOITER = (4, 3)
+TUNED = FlyOptions(gains="tuned")  # lockstep_flight's default options (frozen, so shared safely)
 
 
 def short_paper_mission(tmp_path: Path, duration_s: float = 12.0, onset_s: float = 6.0, report_s: float = 10.0,
@@ -65,7 +66,7 @@ offset_m = [-2.0, 2.0, 0.0]
 
 
 @contextlib.asynccontextmanager
-async def lockstep_flight(mission: Mission, out_dir: Path, options: FlyOptions = FlyOptions(gains="tuned"),
+async def lockstep_flight(mission: Mission, out_dir: Path, options: FlyOptions = TUNED,
                           **faults: float) -> AsyncIterator[tuple[Companion, BundledVehicles]]:
     """A companion for ``mission`` on lockstep bundled SITL vehicles (``latency_s``, ``loss``)."""
     async with bundled_vehicles(mission, gains=options.gains, rate_hz=options.rate_hz, out_dir=out_dir,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import json
 import math
 from pathlib import Path
@@ -43,7 +44,7 @@ def test_a_short_flight_meets_table_4_at_the_report_time(clean_flight) -> None:
     assert set(result["vehicles"]) == set(VEHICLES) and "rms_offset_error_m" in result["formation"]
     for name, (bound_x, bound_y) in TABLE4_ANSTS.items():
         vehicle = result["vehicles"][name]
-        assert SIMULATE_KEYS <= set(vehicle)
+        assert set(vehicle) >= SIMULATE_KEYS
         error = vehicle["abs_error_at"]["10.0"]
         assert error["x"] <= bound_x and error["y"] <= bound_y, (name, error)
         assert vehicle["max_xy_error_after_disturbance_m"] < 0.02
@@ -57,7 +58,7 @@ def test_every_tlog_replays_with_the_setpoints_sent_and_the_telemetry_received(c
     for name in VEHICLES:
         messages = read_tlog(out / f"{name}.tlog")
         times = [m._timestamp for m in messages]
-        assert times == sorted(times) and 1.7e9 < times[0]  # companion clock (lockstep epoch), in order
+        assert times == sorted(times) and times[0] > 1.7e9  # companion clock (lockstep epoch), in order
         assert len(received(messages, "HEARTBEAT")) > 10 and len(sent(messages, "HEARTBEAT")) > 10
         assert len([m for m in messages if m.get_srcSystem() != 255]) >= doc["link"][name]["rx_messages"]
         assert len(received(messages, "LOCAL_POSITION_NED")) > 12 * 90  # requested at the loop rate, 100 Hz
@@ -78,7 +79,7 @@ def test_offboard_is_requested_only_after_a_second_of_setpoints(clean_flight) ->
         offboard = mode_requests(messages, OFFBOARD_MAIN_MODE)[0]._timestamp
         before = [m._timestamp for m in sent(messages, kind) if m._timestamp <= offboard]
         assert offboard - before[0] >= 1.0
-        assert max(b - a for a, b in zip(before, before[1:])) < 0.5  # streaming (PX4: >= 2 Hz), no gap
+        assert max(b - a for a, b in itertools.pairwise(before)) < 0.5  # streaming (PX4: >= 2 Hz), no gap
 
 
 def test_with_link_latency_and_loss_the_mission_completes_within_5_cm(tmp_path, capsys) -> None:

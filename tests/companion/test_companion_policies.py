@@ -74,7 +74,8 @@ async def test_a_lost_follower_leaves_the_others_flying(tmp_path) -> None:
         sitl.server.set_faults(SILENT, vehicle="f1")
         await until(companion, lambda: companion.craft("f1").status is Status.LOST, "f1 to be lost", 2.0)
         assert companion.craft("f1").stream is None
-        assert companion.craft("leader").status is Status.CONTROLLED and companion.craft("f2").status is Status.CONTROLLED
+        assert companion.craft("leader").status is Status.CONTROLLED
+        assert companion.craft("f2").status is Status.CONTROLLED
         f1 = sitl.server.vehicle("f1").firmware
         await until(companion, lambda: f1.mode is Mode.AUTO_LOITER, "f1's offboard-loss failsafe", 2.0)
         result = await flight

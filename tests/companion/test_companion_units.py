@@ -12,20 +12,25 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.cli import main
 from autopilot.companion.clock_sync import ClockOffset
 from autopilot.companion.flight_modes import flight_modes
-from autopilot.companion.setpoint_paths import setpoint_path
 from autopilot.companion.measurement import MeasuredState
-from autopilot.control.rotation import euler_rates
 from autopilot.companion.paths import (
-    PathError, Quintic, approach_plan, check_separation, raise_references, rest_state, start_slots,
+    PathError,
+    Quintic,
+    approach_plan,
+    check_separation,
+    raise_references,
+    rest_state,
+    start_slots,
 )
+from autopilot.companion.setpoint_paths import setpoint_path
 from autopilot.companion.targets import vehicle_endpoints
 from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
 from autopilot.control.loop import M_N, M_POS, M_RATE, M_SPEED, M_VEL
+from autopilot.control.rotation import body_rates, euler_rates
 from autopilot.errors import UserError
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import load_mission, parse_mission
 from link import Attitude, Heartbeat, PositionNed, UnsupportedVehicle, do_set_mode_params
-from autopilot.control.rotation import body_rates
 
 
 @pytest.mark.parametrize("euler", [(0.0, 0.0, 0.0), (0.3, -0.2, 1.0), (-0.6, 0.5, -2.5)])
@@ -35,7 +40,8 @@ def test_euler_rates_invert_the_body_rates(euler) -> None:
 
 
 def _samples(position=(1.0, 2.0, -3.0), velocity=(0.5, 0.0, 0.0), yaw=math.pi / 2, yaw_rate=0.2):
-    return (PositionNed(received_at=0.0, time_boot_ms=10, position=position, velocity=velocity, source="LOCAL_POSITION_NED"),
+    return (PositionNed(received_at=0.0, time_boot_ms=10, position=position, velocity=velocity,
+                        source="LOCAL_POSITION_NED"),
             Attitude(received_at=0.0, time_boot_ms=10, quaternion=(1.0, 0.0, 0.0, 0.0), roll=0.0, pitch=0.0, yaw=yaw,
                      body_rates=(0.0, 0.0, yaw_rate)))
 
@@ -54,7 +60,9 @@ def test_measured_state_in_the_mission_frame_and_a_rovers_controlled_point() -> 
 def test_quintic_meets_both_reference_states() -> None:
     start, end = np.zeros(REF_N), np.zeros(REF_N)
     start[REF_POS:REF_POS + 3] = (0.0, 0.0, 0.0)
-    end[REF_POS:REF_POS + 3], end[REF_VEL:REF_VEL + 3], end[REF_ACC:REF_ACC + 3] = (1.0, 2.0, -5.0), (0.0, 0.1, -1.0), (0.2, 0.0, 0.0)
+    end[REF_POS:REF_POS + 3] = (1.0, 2.0, -5.0)
+    end[REF_VEL:REF_VEL + 3] = (0.0, 0.1, -1.0)
+    end[REF_ACC:REF_ACC + 3] = (0.2, 0.0, 0.0)
     start[REF_YAW], end[REF_YAW], end[REF_YAW_RATE] = 3.0, -3.0, 0.3  # the short way round, through pi
     samples = Quintic(start, end, 6.0).evaluate(np.array([0.0, 6.0, 9.0])).table()
     assert samples[0] == pytest.approx(start)
@@ -68,7 +76,8 @@ def test_the_approach_ends_with_the_missions_initial_velocity_and_acceleration()
     mission = load_mission(PAPER)
     loop = FormationLoop.from_mission(mission, rate_hz=100.0)
     assert raise_references(loop, mission) == pytest.approx(5.0)  # the spiral starts at down = 0
-    starts = np.stack([rest_state(np.r_[p, np.zeros(M_N - 3)]) for p in ((0, 0, 0), (-2, -2, 0), (-2, 2, 0), (-3, 0, 0))])
+    starts = np.stack([rest_state(np.r_[p, np.zeros(M_N - 3)])
+                       for p in ((0, 0, 0), (-2, -2, 0), (-2, 2, 0), (-3, 0, 0))])
     tables, duration = approach_plan(loop, starts, mission.fly.approach_speed_mps)
     slots = start_slots(loop)
     assert tables.shape[1] == round(duration / loop.dt) + 1 and duration == pytest.approx(1.875 * 5.0 / 1.5, abs=0.01)
@@ -88,7 +97,8 @@ def test_a_mission_high_enough_is_not_raised() -> None:
 
 
 def test_slots_of_a_turning_leader_move_with_it() -> None:
-    text = PAPER.read_text().replace("climb_rate_mps = 1.0", "climb_rate_mps = 1.0\nyaw_rate_radps = 0.4\nyaw_rad = 0.3")
+    text = PAPER.read_text().replace("climb_rate_mps = 1.0",
+                                     "climb_rate_mps = 1.0\nyaw_rate_radps = 0.4\nyaw_rad = 0.3")
     loop = FormationLoop.from_mission(parse_mission(text, "<turning>"), rate_hz=100.0)
     h = 1e-4
     slots = start_slots(loop)
@@ -148,7 +158,8 @@ def test_clock_offset_is_bounded_by_telemetry_and_timesync() -> None:
     request = now[0] - 2 * latency
     deliver(mavlink.MAVLink_timesync_message(round((request + latency + true_offset) * 1e9), round(request * 1e9)))
     assert offset.offset_s == pytest.approx(true_offset, abs=1e-3)
-    position = mavlink.MAVLink_local_position_ned_message(round((now[0] - latency + true_offset) * 1e3), 0, 0, 0, 0, 0, 0)
+    position = mavlink.MAVLink_local_position_ned_message(round((now[0] - latency + true_offset) * 1e3),
+                                                          0, 0, 0, 0, 0, 0)
     deliver(position)
     assert offset.delay_s == pytest.approx(latency, abs=1e-3)
     early = mavlink.MAVLink_timesync_message(round((request + true_offset - 0.1) * 1e9), round(request * 1e9))

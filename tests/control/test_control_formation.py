@@ -6,8 +6,19 @@ import numpy as np
 import pytest
 
 from autopilot.control.formation import (
-    FORM_D_X, FORM_D_Y, FORM_N, FORM_PSI, REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, formation_init, formation_reference,
-    offset_in_leader_frame, rigid_slot,
+    FORM_D_X,
+    FORM_D_Y,
+    FORM_N,
+    FORM_PSI,
+    REF_ACC,
+    REF_N,
+    REF_POS,
+    REF_VEL,
+    REF_YAW,
+    formation_init,
+    formation_reference,
+    offset_in_leader_frame,
+    rigid_slot,
 )
 from autopilot.control.params import FormationGains
 
@@ -53,7 +64,7 @@ def test_offset_definition_and_its_inverse_agree():
 
 def test_no_reference_jump_at_start():
     refs, _ = run_governor((-2.0, 2.0, 0.0), np.array([0.8, -0.5]), 0.0, duration=0.02)
-    t, pos, yaw, out = refs[0]
+    _, pos, yaw, out = refs[0]
     c, s = math.cos(yaw), math.sin(yaw)
     d0 = np.array([-2.0 + 0.8, 2.0 - 0.5])
     expected = pos[:2] + np.array([c * d0[0] - s * d0[1], s * d0[0] + c * d0[1]])
@@ -65,7 +76,7 @@ def test_governed_offset_converges_and_the_slot_rotates_with_the_leader(yaw_rate
     offset = (-2.0, -2.0, 0.0)
     refs, state = run_governor(offset, np.array([1.0, 0.7]), yaw_rate)
     assert abs(state[FORM_D_X] - offset[0]) < 2e-3 and abs(state[FORM_D_Y] - offset[1]) < 2e-3
-    t, pos, yaw, out = refs[-1]
+    _, pos, yaw, out = refs[-1]
     c, s = math.cos(yaw), math.sin(yaw)
     slot = pos[:2] + np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1]])
     np.testing.assert_allclose(out[REF_POS:REF_POS + 2], slot, atol=5e-3)

@@ -17,9 +17,10 @@ from sitl.physics import R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE, rover_st
 
 QUAD = QuadParams()
 MODEL = QUAD.model_vector()
+LIMITS = ThrustLimits()
 
 
-def _limits(tl=ThrustLimits()):
+def _limits(tl=LIMITS):
     lim = np.zeros(LIM_N)
     lim[LIM_TILT_MAX] = tl.tilt_max
     lim[LIM_THRUST_MIN] = tl.thrust_min_normalized
@@ -29,7 +30,9 @@ def _limits(tl=ThrustLimits()):
 
 def _realised_acceleration(roll, pitch, yaw, u1):
     """NED acceleration of the airframe (1)-(3) for attitude and thrust."""
-    sf, cf, st_, ct, sp, cp = math.sin(roll), math.cos(roll), math.sin(pitch), math.cos(pitch), math.sin(yaw), math.cos(yaw)
+    sf, cf = math.sin(roll), math.cos(roll)
+    st_, ct = math.sin(pitch), math.cos(pitch)
+    sp, cp = math.sin(yaw), math.cos(yaw)
     k = u1 / QUAD.mass
     return np.array([-(cp * st_ * cf + sp * sf) * k, -(sp * st_ * cf - cp * sf) * k, QUAD.gravity - ct * cf * k])
 
@@ -102,9 +105,9 @@ def test_ugv_tracks_a_moving_point_with_the_paper_model():
         ref_vel = np.array([radius * w * math.cos(w * t), radius * w * math.sin(w * t)])
         if k % ctrl_every == 0:
             h = x[R_HEADING]
-            a = params[6]
             pos = np.array([x[R_X], x[R_Y]])
-            ugv_control(pos, h, x[R_SPEED], x[R_YAW_RATE], ref, ref_vel, state, params, gains, ctrl_every * dt, True, out)
+            ugv_control(pos, h, x[R_SPEED], x[R_YAW_RATE], ref, ref_vel, state, params, gains, ctrl_every * dt, True,
+                        out)
         rover_step(x, out[0], out[1], params, np.zeros(3), dt, work)
         errors.append(math.hypot(ref[0] - x[R_X], ref[1] - x[R_Y]))
     assert max(errors[-5000:]) < 0.02, max(errors[-5000:])

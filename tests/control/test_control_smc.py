@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from autopilot.control import smc
-from autopilot.control.params import AxisGains, PAPER_POSITION, TUNED_POSITION, PAPER_ATTITUDE
+from autopilot.control.params import PAPER_ATTITUDE, PAPER_POSITION, TUNED_POSITION, AxisGains
 
 ERRORS = st.one_of(
     st.floats(min_value=-1e3, max_value=1e3, allow_nan=False),
@@ -103,9 +103,9 @@ def test_guard_for_slope_sets_the_slope_at_zero():
     assert axis.k_term * slope0 == pytest.approx(1.0 * axis.k_e, rel=1e-9)
 
 
-@pytest.mark.parametrize("bad", [dict(k_ed=0.0), dict(gamma=1.0), dict(guard=0.0), dict(d_min=1.0, d_max=0.0),
-                                 dict(kd_sqrt=-1.0), dict(adapt_law="other")])
+@pytest.mark.parametrize("bad", [{"k_ed": 0.0}, {"gamma": 1.0}, {"guard": 0.0}, {"d_min": 1.0, "d_max": 0.0},
+                                 {"kd_sqrt": -1.0}, {"adapt_law": "other"}])
 def test_axis_gains_reject_ill_formed_values(bad):
-    kwargs = dict(k_e=1.0, k_ed=1.0, k_term=0.0, gamma=0.5, kd_sqrt=1.0, kd_int=1.0) | bad
+    kwargs = {"k_e": 1.0, "k_ed": 1.0, "k_term": 0.0, "gamma": 0.5, "kd_sqrt": 1.0, "kd_int": 1.0} | bad
     with pytest.raises(ValueError):
         AxisGains(**kwargs)

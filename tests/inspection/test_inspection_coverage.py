@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from inspection_helpers import BASE_MISSION, MISSIONS, write_mission
 
 from autopilot.inspection.checks import nominal_references
 from autopilot.inspection.coverage import Camera, footprint_corners, track_coverage
@@ -14,7 +15,6 @@ from autopilot.inspection.geodesy import LocalFrame
 from autopilot.inspection.park import build_park
 from autopilot.inspection.schema import GeodeticOrigin, ParkConfig
 from autopilot.mission import load_mission
-from inspection_helpers import BASE_MISSION, MISSIONS, write_mission
 
 FRAME = LocalFrame(GeodeticOrigin(47.0, 8.0, 400.0))
 

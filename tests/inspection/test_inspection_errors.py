@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from inspection_helpers import BASE_MISSION, write_mission
 
 from autopilot.cli import main
-from inspection_helpers import BASE_MISSION, write_mission
 
 ROWS_LINE = BASE_MISSION.splitlines().index("rows = 4") + 1
 
@@ -37,8 +37,10 @@ CASES = [
     ("speed-limit", BASE_MISSION.replace("ground_speed_mps = 3.0", "ground_speed_mps = 8.0"),
      ["inspection.ground_speed_mps: 8 m/s exceeds inspection.limits.quad_speed_mps = 5"]),
     ("airframe-accel", BASE_MISSION.replace("[[inspection.trenches]]", "[inspection.limits]\nquad_accel_mps2 = 20.0\n\n"
-                                            "[[inspection.trenches]]"), ["inspection.limits.quad_accel_mps2", "airframe"]),
-    ("rover-limit", BASE_MISSION + "\n[ugv]\nspeed_max = 0.5\n", ["inspection.limits.rover_speed_mps", "ugv.speed_max"]),
+                                            "[[inspection.trenches]]"),
+     ["inspection.limits.quad_accel_mps2", "airframe"]),
+    ("rover-limit", BASE_MISSION + "\n[ugv]\nspeed_max = 0.5\n",
+     ["inspection.limits.rover_speed_mps", "ugv.speed_max"]),
     ("side-overlap", BASE_MISSION.replace("height_above_panels_m = 8.0", "height_above_panels_m = 4.5"),
      ["inspection.camera.side_overlap", "fly at least 5.36 m above the panels"]),
     ("clearance", BASE_MISSION.replace("height_above_panels_m = 8.0", "height_above_panels_m = 1.0").replace(
@@ -112,7 +114,8 @@ def test_plan_needs_inspection(tmp_path: Path, capsys):
 def test_bad_geojson(tmp_path: Path, capsys):
     (tmp_path / "rows.geojson").write_text('{"type": "FeatureCollection", "features": [{"type": "Feature", '
                                            '"geometry": {"type": "Point", "coordinates": [8.5, 47.3]}}]}')
-    text = BASE_MISSION.replace("rows = 4\nrow_length_m = 30.0\nrow_pitch_m = 6.0\npanel_width_m = 4.0\ntilt_deg = 25.0\n",
+    text = BASE_MISSION.replace("rows = 4\nrow_length_m = 30.0\nrow_pitch_m = 6.0\n"
+                                "panel_width_m = 4.0\ntilt_deg = 25.0\n",
                                 'geojson = "rows.geojson"\n')
     path = write_mission(tmp_path, text)
     _check_one_line_error(capsys, ["mission", "check", str(path)],
@@ -120,7 +123,9 @@ def test_bad_geojson(tmp_path: Path, capsys):
 
 
 def test_bad_wpl_line(tmp_path: Path, capsys):
-    (tmp_path / "lead.waypoints").write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t47.39\t8.54\t488\t1\n1\t0\t3\t16\t0\n")
+    (tmp_path / "lead.waypoints").write_text("QGC WPL 110\n"
+                                             "0\t1\t0\t16\t0\t0\t0\t0\t47.39\t8.54\t488\t1\n"
+                                             "1\t0\t3\t16\t0\n")
     text = BASE_MISSION.replace("ground_speed_mps = 3.0", 'ground_speed_mps = 3.0\nleader_path_file = "lead.waypoints"')
     path = write_mission(tmp_path, text)
     _check_one_line_error(capsys, ["mission", "check", str(path)],

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pymap3d
 import pytest
+from inspection_helpers import MISSIONS, write_mission
 
 from autopilot.cli import main
 from autopilot.config import ConfigError
@@ -16,7 +17,6 @@ from autopilot.inspection.geodesy import LocalFrame
 from autopilot.inspection.schema import GeodeticOrigin
 from autopilot.inspection.waypoints import read_waypoint_file
 from autopilot.mission import load_mission
-from inspection_helpers import MISSIONS, write_mission
 
 ORIGIN = GeodeticOrigin(47.397742, 8.545594, 488.0)
 FRAME = LocalFrame(ORIGIN)
@@ -49,7 +49,7 @@ def test_plan_file_structure(small_plan: Path, vehicle: str, vehicle_type: int):
     for i, item in enumerate(items):
         assert item["type"] == "SimpleItem" and item["command"] == 16 and item["frame"] == 3
         assert item["autoContinue"] is True and item["doJumpId"] == i + 1
-        hold, acceptance, pass_radius, yaw, wlat, wlon, walt = item["params"]
+        _hold, _acceptance, _pass_radius, yaw, wlat, wlon, walt = item["params"]
         assert 0.0 <= yaw < 360.0 and abs(wlat - lat) < 0.01 and abs(wlon - lon) < 0.01
         assert walt == pytest.approx(10.0 if vehicle_type == 2 else 0.0, abs=1e-6)
     fence = doc["geoFence"]
@@ -61,7 +61,8 @@ def test_plan_round_trip(small_plan: Path, tmp_path: Path):
     """Our leader .plan, imported as leader_path_file, gives the same waypoints and the same path."""
     original = load_mission(MISSIONS / "solar-small.toml")
     (tmp_path / "lead.plan").write_text((small_plan / "lead.plan").read_text())
-    text = (MISSIONS / "solar-small.toml").read_text().replace("[inspection]\n", '[inspection]\nleader_path_file = "lead.plan"\n')
+    text = (MISSIONS / "solar-small.toml").read_text().replace("[inspection]\n",
+                                                               '[inspection]\nleader_path_file = "lead.plan"\n')
     imported = load_mission(write_mission(tmp_path, text))
     a, b = original.inspection_plan.paths["lead"], imported.inspection_plan.paths["lead"]
     assert imported.inspection_plan.passes == 0
@@ -96,9 +97,10 @@ def test_plan_import_skips_and_refuses(tmp_path: Path):
     def item(command, frame, lat, lon, alt, kind="SimpleItem"):
         return {"type": kind, "command": command, "frame": frame, "params": [0, 0, 0, None, lat, lon, alt]}
 
-    doc = {"fileType": "Plan", "version": 1, "mission": {"plannedHomePosition": [ORIGIN.lat_deg, ORIGIN.lon_deg, 488.0],
-                                                          "items": [item(22, 3, 0, 0, 10), item(16, 3, 47.3978, 8.5456, 10),
-                                                                    item(16, 6, 47.3979, 8.5456, 12), item(20, 2, 0, 0, 0)]}}
+    items = [item(22, 3, 0, 0, 10), item(16, 3, 47.3978, 8.5456, 10), item(16, 6, 47.3979, 8.5456, 12),
+             item(20, 2, 0, 0, 0)]
+    doc = {"fileType": "Plan", "version": 1,
+           "mission": {"plannedHomePosition": [ORIGIN.lat_deg, ORIGIN.lon_deg, 488.0], "items": items}}
     path = tmp_path / "a.plan"
     path.write_text(json.dumps(doc))
     ned = read_waypoint_file(path, FRAME, "key")
@@ -116,7 +118,7 @@ def test_plan_import_skips_and_refuses(tmp_path: Path):
 def test_unknown_waypoint_format(tmp_path: Path):
     path = tmp_path / "x.txt"
     path.write_text("hello\n")
-    with pytest.raises(ConfigError, match="expected a QGroundControl .plan"):
+    with pytest.raises(ConfigError, match=r"expected a QGroundControl \.plan"):
         read_waypoint_file(path, FRAME, "key")
 
 
@@ -138,11 +140,13 @@ def test_geojson_multipolygon_rows(tmp_path: Path):
         return [[lon, lat] for lat, lon, _ in FRAME.to_geodetic([(n, e, 0.0) for n, e in ne])]
 
     doc = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {}, "geometry": {"type": "MultiPolygon", "coordinates": [[ring(0.0)], [ring(12.0)]]}},
+        {"type": "Feature", "properties": {},
+         "geometry": {"type": "MultiPolygon", "coordinates": [[ring(0.0)], [ring(12.0)]]}},
         {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [ring(6.0)]}},
     ]}
     (tmp_path / "rows.geojson").write_text(json.dumps(doc))
-    text = BASE_MISSION.replace("rows = 4\nrow_length_m = 30.0\nrow_pitch_m = 6.0\npanel_width_m = 4.0\ntilt_deg = 25.0\n",
+    text = BASE_MISSION.replace("rows = 4\nrow_length_m = 30.0\nrow_pitch_m = 6.0\n"
+                                "panel_width_m = 4.0\ntilt_deg = 25.0\n",
                                 'geojson = "rows.geojson"\n')
     park = load_mission(write_mission(tmp_path, text)).inspection_plan.park
     assert [r.number for r in park.rows] == [1, 2, 3]
@@ -159,5 +163,6 @@ def test_plan_geojson(small_plan: Path):
     paths = {f["properties"]["vehicle"]: f for f in doc["features"] if f["properties"]["kind"] == "planned_path"}
     assert set(paths) == {"lead", "left", "right", "ugv"}
     lon, lat, alt = paths["lead"]["geometry"]["coordinates"][0]
-    assert abs(lat - ORIGIN.lat_deg) < 0.01 and abs(lon - ORIGIN.lon_deg) < 0.01 and alt == pytest.approx(498.0, abs=0.01)
+    assert abs(lat - ORIGIN.lat_deg) < 0.01 and abs(lon - ORIGIN.lon_deg) < 0.01
+    assert alt == pytest.approx(498.0, abs=0.01)
     assert kinds.count("leader_waypoint") == 4

@@ -6,14 +6,13 @@ import json
 
 import numpy as np
 import pytest
+from inspection_helpers import INSPECTION_MISSIONS, MISSIONS, SHIPPED
 from rich.console import Console
 
 from autopilot.cli import main
 from autopilot.inspection.checks import check_mission
 from autopilot.mission import load_mission
 from autopilot.simulate import coverage_reports, run_simulation
-
-from inspection_helpers import INSPECTION_MISSIONS, MISSIONS, SHIPPED
 
 MAX_QUAD_ERROR_M = 0.1
 

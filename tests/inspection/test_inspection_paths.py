@@ -8,16 +8,20 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from inspection_helpers import INSPECTION_MISSIONS
 
 from autopilot.control.trajectory import ReferenceSamples
 from autopilot.inspection.checks import nominal_references
 from autopilot.inspection.path import (
-    PLANNING_MARGIN, KinematicLimits, fillet_tangent_length, plan_path, slot_reference,
+    PLANNING_MARGIN,
+    KinematicLimits,
+    fillet_tangent_length,
+    plan_path,
+    slot_reference,
 )
 from autopilot.inspection.planner import formation_offsets
 from autopilot.inspection.schema import FormationShape
 from autopilot.mission import load_mission
-from inspection_helpers import INSPECTION_MISSIONS
 
 DT = 1e-3
 LIMITS = KinematicLimits(speed_mps=5.0, accel_mps2=2.0, yaw_rate_radps=0.6)
@@ -125,7 +129,7 @@ def test_random_polylines_are_smooth_and_within_limits(points, cruise):
 def test_degenerate_polylines_are_refused():
     from autopilot.config import ConfigError
 
-    with pytest.raises(ConfigError, match="where: waypoints 1 and 2 are 0.000 m apart"):
+    with pytest.raises(ConfigError, match=r"where: waypoints 1 and 2 are 0\.000 m apart"):
         plan_path(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 0.0, 0.0]]), 2.0, LIMITS, where="where")
     with pytest.raises(ConfigError, match="waypoint 1: the path turns by 180 deg"):
         plan_path(np.array([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [0.0, 0.0, 0.0]]), 2.0, LIMITS)

@@ -129,7 +129,8 @@ MUTANTS: tuple[Mutant, ...] = (
     # runner.py is being split (issue 8): after the merge, point these two at the new module.
     Mutant("mode-switch-refusal-ignored", "autopilot/companion/runner.py",
            "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=True)",
-           "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=False)",
+           "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, "
+           "check=False)",
            COMPANION),
     Mutant("delay-compensation-age-zero", "autopilot/companion/runner.py",
            "predict_measurements(self.meas[i:i + 1], acc[i:i + 1], c.measurement_age_s, self._predicted[i:i + 1])",

@@ -33,7 +33,7 @@ def test_simulate_all_controllers_writes_metrics_and_plots(tmp_path, capsys):
     for result in doc["results"].values():
         assert set(result["vehicles"]) == {"leader", "f1", "f2", "ugv"}
         for v in result["vehicles"].values():
-            assert VEHICLE_KEYS <= set(v)
+            assert set(v) >= VEHICLE_KEYS
             assert set(v["abs_error_at"]["45.0"]) == {"x", "y", "z"}
         assert "rms_offset_error_m" in result["formation"]
     assert all(math.isfinite(x) for x in _numbers(doc))

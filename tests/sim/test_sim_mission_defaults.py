@@ -47,7 +47,8 @@ def test_gains_chain_cli_then_fly_table_then_controller_table():
     assert m.resolve_gains("simulate") == m.resolve_gains("fly") == "tuned"
     assert m.resolve_gains("fly", "paper") == m.resolve_gains("simulate", "paper") == "paper"
     m = parse_mission(HOVER + '[controller]\ngains = "paper"\n[fly]\ngains = "tuned"\n')
-    assert (m.resolve_gains("simulate"), m.resolve_gains("fly"), m.resolve_gains("fly", "paper")) == ("paper", "tuned", "paper")
+    resolved = (m.resolve_gains("simulate"), m.resolve_gains("fly"), m.resolve_gains("fly", "paper"))
+    assert resolved == ("paper", "tuned", "paper")
     assert m.gain_set().position == m.gain_set("paper").position  # gain_set's default: [controller] gains
 
 

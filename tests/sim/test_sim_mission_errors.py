@@ -27,10 +27,12 @@ CASES = {
     "negative duration": (BASE.replace("duration_s = 5.0", "duration_s = -1.0"), "duration_s: expected a value > 0"),
     "follower without offset": (BASE.replace("offset_m = [-1.0, 1.0, 0.0]\n", ""), "vehicles[1].offset_m"),
     "syntax error": (BASE.replace('type = "quad"', "type = quad", 1), "line 5"),
-    "unknown leader": (BASE.replace('follow = "leader"', 'follow = "boss"'), "vehicles[1].follow: no vehicle named 'boss'"),
+    "unknown leader": (BASE.replace('follow = "leader"', 'follow = "boss"'),
+                       "vehicles[1].follow: no vehicle named 'boss'"),
     "bad gain": (BASE + "[gains.position.x]\nk_ed = 0.0\n", "gains.position.x"),
     "bad nested type": (BASE + "[controller]\nkind = \"fuzzy\"\n", "controller.kind: expected one of"),
-    "tuple length": (BASE.replace("offset_m = [-1.0, 1.0, 0.0]", "offset_m = [-1.0, 1.0]"), "offset_m: expected a list of 3"),
+    "tuple length": (BASE.replace("offset_m = [-1.0, 1.0, 0.0]", "offset_m = [-1.0, 1.0]"),
+                     "offset_m: expected a list of 3"),
     "empty file": ("", "the file is empty"),
 }
 

@@ -57,7 +57,8 @@ def test_tuned_gains_at_1khz(tuned_1khz):
         assert max(e["x"], e["y"]) <= 0.005, f"{name}: {e}"
         assert v["settling_time_s"] is not None and v["settling_time_s"] <= 1.0, f"{name}: {v['settling_time_s']}"
         pid = tuned_1khz["pid"][name]["max_xy_error_after_disturbance_m"]
-        assert v["max_xy_error_after_disturbance_m"] < pid, f"{name}: {v['max_xy_error_after_disturbance_m']} vs PID {pid}"
+        ansts = v["max_xy_error_after_disturbance_m"]
+        assert ansts < pid, f"{name}: {ansts} vs PID {pid}"
 
 
 def test_tuned_gains_at_100hz_track_and_do_not_chatter():

@@ -7,7 +7,16 @@ import pytest
 
 from autopilot.control.params import QuadParams
 from sitl.physics import (
-    ACT_MOMENT, ACT_N, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, dryden_gust, mix, paper_disturbance, quad_step,
+    ACT_MOMENT,
+    ACT_N,
+    ACT_U1,
+    Q_N,
+    Q_POS,
+    Q_VEL,
+    dryden_gust,
+    mix,
+    paper_disturbance,
+    quad_step,
 )
 
 QUAD = QuadParams()
@@ -20,7 +29,7 @@ def _fly(dt, duration, moment=(0.02, -0.015, 0.004), u1=None):
     act = np.zeros(ACT_N)
     work = np.zeros((5, Q_N))
     mix(QUAD.mass * QUAD.gravity * 1.1 if u1 is None else u1, np.array(moment), PLANT, act)
-    for _ in range(int(round(duration / dt))):
+    for _ in range(round(duration / dt)):
         quad_step(x, act, PLANT, np.zeros(3), math.inf, dt, work)
     return x
 
