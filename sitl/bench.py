@@ -93,7 +93,7 @@ async def run_stage(speedup: float, seconds: float, tick_s: float, wall: WallClo
         await asyncio.sleep(seconds)
         stage = Stage(speedup, wall.monotonic() - wall0, server.now_s - sim0, wall.process_time() - cpu0,
                       server.stats.dropped_ticks - dropped0,
-                      [receiver.counts - before for (_, receiver), before in zip(clients, counts0)])
+                      [receiver.counts - before for (_, receiver), before in zip(clients, counts0, strict=True)])
         for transport, _ in clients:
             transport.close()
     return stage

@@ -19,8 +19,8 @@ from rich.console import Console
 from rich.table import Table
 
 from .clock import ClockMode, NetworkLockstep, RealTime
-from .faults import Faults, LinkFaults
 from .config import VehicleSpec, parse_vehicle_spec
+from .faults import Faults, LinkFaults
 from .server import Ports, SitlConfig, SitlServer
 
 PROG = "formation sitl"

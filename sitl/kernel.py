@@ -3,9 +3,10 @@
 One JIT-compiled loop advances every vehicle of a scenario by a chunk of physics steps.  Per
 physics step: the quadrotors' onboard attitude SMC runs on their true state with the (delayed)
 attitude/thrust setpoint, the mixer saturates, RK4 integrates; rovers integrate (70)-(71) with
-their (delayed) reference inputs (``sitl.plant``, the step the SITL's vehicle model runs too).  Every ``ctrl_every`` steps the companion's loops run on the
-(delayed) measured state (``autopilot.control.loop.companion_step``, the same code the MAVLink
-companion runs; the position controller's step is passed in, see ``autopilot.control.registry``).
+their (delayed) reference inputs (``sitl.plant``, the step the SITL's vehicle model runs too).
+Every ``ctrl_every`` steps the companion's loops run on the (delayed) measured state
+(``autopilot.control.loop.companion_step``, the same code the MAVLink companion runs; the position
+controller's step is passed in, see ``autopilot.control.registry``).
 Setpoints are held (zero-order hold) and delivered ``delay_steps`` later; measurements are
 ``delay_steps`` old.  Vehicles are ordered so a leader's index is below its followers'.
 
@@ -21,8 +22,22 @@ import numpy as np
 from autopilot.control._jit import jit
 from autopilot.control.formation import REF_ACC, REF_POS, REF_VEL
 from autopilot.control.loop import (
-    KIND_QUAD, M_EUL, M_N, M_POS, M_RATE, M_SPEED, M_VEL, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED,
-    SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW, companion_step, predict_measurements,
+    KIND_QUAD,
+    M_EUL,
+    M_N,
+    M_POS,
+    M_RATE,
+    M_SPEED,
+    M_VEL,
+    SP_N,
+    SP_PITCH,
+    SP_ROLL,
+    SP_ROVER_SPEED,
+    SP_ROVER_YAW_RATE,
+    SP_THRUST,
+    SP_YAW,
+    companion_step,
+    predict_measurements,
 )
 from autopilot.control.ugv import UGV_POINT_OFFSET
 

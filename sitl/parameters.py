@@ -69,7 +69,7 @@ def decode_wire(spec: ParamSpec, wire_value: float, wire_type: int) -> float | N
     return None
 
 
-# The failsafe actions of COM_OBL_RC_ACT and NAV_DLL_ACT are mapped to modes in sitl.firmware.
+# The failsafe actions of COM_OBL_RC_ACT and NAV_DLL_ACT are mapped to modes in sitl.supervision.
 QUAD_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("COM_DISARM_LAND", "float", 2.0, -1.0, 20.0, "s, auto-disarm this long after landing (<= 0: never)"),
     ParamSpec("COM_DISARM_PRFLT", "float", 10.0, -1.0, 60.0, "s, auto-disarm if not taking off (<= 0: never)"),

@@ -24,8 +24,20 @@ import numpy as np
 
 from autopilot.control._jit import jit
 from autopilot.control.params import (
-    QUAD_A1, QUAD_A2, QUAD_A3, QUAD_A4, QUAD_A5, QUAD_ARM, QUAD_B1, QUAD_B2, QUAD_B3, QUAD_GRAVITY,
-    QUAD_KF, QUAD_MASS, QUAD_ROTOR_MAX, QUAD_YAW_MOMENT,
+    QUAD_A1,
+    QUAD_A2,
+    QUAD_A3,
+    QUAD_A4,
+    QUAD_A5,
+    QUAD_ARM,
+    QUAD_B1,
+    QUAD_B2,
+    QUAD_B3,
+    QUAD_GRAVITY,
+    QUAD_KF,
+    QUAD_MASS,
+    QUAD_ROTOR_MAX,
+    QUAD_YAW_MOMENT,
 )
 from autopilot.control.ugv import UGV_POINT_OFFSET, UGV_THETA
 
@@ -57,12 +69,12 @@ def mix(u1, moment, plant, act):
     yaw = c (T1 + T3 - T2 - T4).  When a rotor would leave [0, T_max] the yaw moment is dropped
     first (as PX4's mixer gives yaw the lowest priority), then thrusts are clipped.
     """
-    l = plant[QUAD_ARM]
+    arm = plant[QUAD_ARM]
     c = plant[QUAD_YAW_MOMENT]
     t_max = plant[QUAD_ROTOR_MAX]
     base = 0.25 * u1
-    roll = moment[0] / (2.0 * l)
-    pitch = moment[1] / (2.0 * l)
+    roll = moment[0] / (2.0 * arm)
+    pitch = moment[1] / (2.0 * arm)
     yaw = moment[2] / (4.0 * c)
     t1 = base + pitch
     t2 = base - roll
@@ -82,8 +94,8 @@ def mix(u1, moment, plant, act):
     t3 = min(max(t3 + yaw, 0.0), t_max)
     t4 = min(max(t4 - yaw, 0.0), t_max)
     act[ACT_U1] = t1 + t2 + t3 + t4
-    act[ACT_MOMENT + 0] = l * (t4 - t2)
-    act[ACT_MOMENT + 1] = l * (t1 - t3)
+    act[ACT_MOMENT + 0] = arm * (t4 - t2)
+    act[ACT_MOMENT + 1] = arm * (t1 - t3)
     act[ACT_MOMENT + 2] = c * (t1 + t3 - t2 - t4)
     kf = plant[QUAD_KF]
     act[ACT_OMEGA_R] = math.sqrt(t1 / kf) - math.sqrt(t2 / kf) + math.sqrt(t3 / kf) - math.sqrt(t4 / kf)
@@ -113,7 +125,8 @@ def _quad_derivative(x, act, plant, dist, out):
     out[Q_VEL + 1] = -(s_psi * s_th * c_phi - c_psi * s_phi) * k + dist[1]  # (2), NED
     out[Q_VEL + 2] = plant[QUAD_GRAVITY] - c_th * c_phi * k + dist[2]  # (3)
     out[Q_RATE + 0] = plant[QUAD_A1] * q * r - plant[QUAD_A2] * q * omega_r + plant[QUAD_B1] * act[ACT_MOMENT]  # (4)
-    out[Q_RATE + 1] = plant[QUAD_A3] * p * r - plant[QUAD_A4] * p * omega_r + plant[QUAD_B2] * act[ACT_MOMENT + 1]  # (5)
+    out[Q_RATE + 1] = (plant[QUAD_A3] * p * r - plant[QUAD_A4] * p * omega_r
+                       + plant[QUAD_B2] * act[ACT_MOMENT + 1])  # (5)
     out[Q_RATE + 2] = plant[QUAD_A5] * p * q + plant[QUAD_B3] * act[ACT_MOMENT + 2]  # (6)
 
 

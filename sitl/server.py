@@ -292,10 +292,10 @@ class SitlServer:
         granted_once = [False] * len(self.vehicles)
         self._send_frame_markers()
         while True:
-            for v, queue in zip(self.vehicles, pending):
+            for v, queue in zip(self.vehicles, pending, strict=True):
                 queue.extend(v.endpoint.drain())
             if all(_has_setpoint(queue) for queue in pending):
-                for i, (v, queue) in enumerate(zip(self.vehicles, pending)):
+                for i, (v, queue) in enumerate(zip(self.vehicles, pending, strict=True)):
                     v.endpoint.accept(_take_through_setpoint(queue))
                     granted_once[i] = True
                 for _ in range(frame_ticks):
@@ -308,7 +308,7 @@ class SitlServer:
             try:
                 await asyncio.wait_for(self._readable.wait(), mode.keepalive_s)
             except TimeoutError:
-                for v, granted in zip(self.vehicles, granted_once):
+                for v, granted in zip(self.vehicles, granted_once, strict=True):
                     if not granted:
                         for data in v.firmware.keepalive():
                             v.endpoint.write(data)

@@ -94,7 +94,7 @@ class Pose:
 
 
 def _masked(values: tuple[float, float, float], mask: int, bits: tuple[int, int, int]) -> Vector3:
-    x, y, z = (math.nan if mask & bit else float(v) for v, bit in zip(values, bits))
+    x, y, z = (math.nan if mask & bit else float(v) for v, bit in zip(values, bits, strict=True))
     return x, y, z
 
 

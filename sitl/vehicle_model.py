@@ -30,7 +30,13 @@ import numpy as np
 
 from autopilot.control._jit import jit
 from autopilot.control.params import (
-    QUAD_GRAVITY, QUAD_MASS, QUAD_ROTOR_MAX, GainSet, QuadParams, ThrustLimits, UgvParams,
+    QUAD_GRAVITY,
+    QUAD_MASS,
+    QUAD_ROTOR_MAX,
+    GainSet,
+    QuadParams,
+    ThrustLimits,
+    UgvParams,
 )
 from autopilot.control.pid import PID_STATE_INT, PID_XY_P, pid_cascade
 from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX, thrust_attitude

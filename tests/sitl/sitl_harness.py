@@ -137,7 +137,7 @@ class Harness:
     def __init__(self, server: SitlServer, clients: list[Client]) -> None:
         self.server = server
         self.clients = clients
-        for client, vehicle in zip(clients, server.vehicles):
+        for client, vehicle in zip(clients, server.vehicles, strict=True):
             client.target = (LOOPBACK, vehicle.local_port)
 
     @property
@@ -216,7 +216,7 @@ async def wait_until(condition: Callable[[], bool], timeout: float, what: str = 
     """Real-time modes: poll ``condition`` every 10 ms of wall time until it holds."""
     try:
         async with asyncio.timeout(timeout):
-            while not condition():
+            while not condition():  # noqa: ASYNC110 -- an arbitrary predicate: nothing to wait on but time
                 await asyncio.sleep(0.01)
     except TimeoutError:
         raise AssertionError(f"{what} not reached within {timeout} s") from None

@@ -13,8 +13,18 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control.loop import KIND_QUAD, KIND_ROVER, M_N, SP_N, SP_PITCH, SP_ROLL, SP_ROVER_SPEED, \
-    SP_ROVER_YAW_RATE, SP_THRUST, SP_YAW
+from autopilot.control.loop import (
+    KIND_QUAD,
+    KIND_ROVER,
+    M_N,
+    SP_N,
+    SP_PITCH,
+    SP_ROLL,
+    SP_ROVER_SPEED,
+    SP_ROVER_YAW_RATE,
+    SP_THRUST,
+    SP_YAW,
+)
 from autopilot.control.params import GAIN_SETS, QuadParams, ThrustLimits, UgvParams
 from autopilot.control.smc import STATE_N
 from sitl import kernel

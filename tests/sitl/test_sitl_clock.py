@@ -10,11 +10,11 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import LOOPBACK, Client, HarnessFactory, free_port_block, px4_mode_params
 
+from autopilot.control.rotation import euler_to_quaternion
 from autopilot.mission import load_mission
 from autopilot.sitl_specs import sitl_config, vehicle_specs
 from sitl.clock import NetworkLockstep, RealTime
 from sitl.faults import Faults, LinkFaults
-from autopilot.control.rotation import euler_to_quaternion
 from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
@@ -97,7 +97,7 @@ async def network_server(n: int, frame_s: float = 0.01, keepalive_s: float = 1.0
                         ports=Ports(remote_base=base, local_base=0, bind_host=LOOPBACK))
     server = SitlServer([parse_vehicle_spec(f"quad:v{i}") for i in range(n)], config)
     await server.start()
-    for client, vehicle in zip(clients, server.vehicles):
+    for client, vehicle in zip(clients, server.vehicles, strict=True):
         client.target = (LOOPBACK, vehicle.local_port)
     return server, clients
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+from itertools import pairwise
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega
@@ -106,7 +107,7 @@ async def test_reordering_lets_later_datagrams_overtake(harness_factory: Harness
     h = await harness_factory(faults=LinkFaults(downlink=Faults(reorder=0.2)), seed=5)
     await h.advance(1.0)
     seqs = [m.get_seq() for m in h.client.received]
-    overtaken = sum(1 for a, b in zip(seqs, seqs[1:]) if (b - a) % 256 > 128)
+    overtaken = sum(1 for a, b in pairwise(seqs) if (b - a) % 256 > 128)
     channel = h.vehicle.endpoint.downlink_stats
     assert len(seqs) == channel.passed  # all arrive
     assert overtaken == channel.reordered and overtaken / len(seqs) == pytest.approx(0.2 / 1.2, abs=0.05)

@@ -17,6 +17,12 @@ from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
 
 
+def _saved_params(state_dir: Path) -> dict[str, str]:
+    """The parameters MAVProxy saved (its mav.parm) under ``state_dir``: name -> value as written."""
+    (parm,) = state_dir.glob("sitl/logs/*/*/mav.parm")
+    return dict(line.split() for line in parm.read_text().splitlines() if line.strip())
+
+
 @pytest.mark.asyncio
 @pytest.mark.timeout(60)
 @pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py is not installed (pip install MAVProxy)")
@@ -42,7 +48,6 @@ async def test_mavproxy_connects_and_fetches_the_parameters(tmp_path: Path) -> N
             await proc.wait()
     text = "".join(output)
     assert "Detected vehicle 1:1" in text and f"Received {len(QUAD_PARAMS)} parameters" in text
-    (parm,) = tmp_path.glob("sitl/logs/*/*/mav.parm")
-    saved = dict(line.split() for line in parm.read_text().splitlines() if line.strip())
+    saved = _saved_params(tmp_path)
     assert float(saved["MIS_TAKEOFF_ALT"]) == 2.5
     assert saved["MAV_SYS_ID"] == "1" and saved["COM_OBL_RC_ACT"] == "5"  # INT32 decoded bytewise, as PX4's

@@ -8,8 +8,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import POSITION_YAW, VELOCITY_YAW_RATE, Harness, px4_mode_params
 
-from sitl.modes import Mode
 from autopilot.control.rotation import euler_to_quaternion
+from sitl.modes import Mode
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
 

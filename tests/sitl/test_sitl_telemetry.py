@@ -3,14 +3,15 @@
 from __future__ import annotations
 
 from collections import Counter
+from itertools import pairwise
 
 import pymap3d
 import pytest
-from sitl_harness import Harness, HarnessFactory
 from pymavlink.dialects.v20 import common as mavlink
+from sitl_harness import Harness, HarnessFactory
 
-from sitl.modes import Mode
 from autopilot.control.rotation import euler_to_quaternion
+from sitl.modes import Mode
 from sitl.server import VehicleSpec
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
@@ -95,7 +96,7 @@ async def test_timestamps_come_from_the_simulation_clock(quad: Harness) -> None:
     await quad.advance(0.5)
     stamps = [m.time_boot_ms for m in quad.client.of_type("ATTITUDE")]
     assert stamps == sorted(stamps) and stamps[0] == 0 and stamps[-1] == 500
-    assert all(b - a == 10 for a, b in zip(stamps, stamps[1:]))
+    assert all(b - a == 10 for a, b in pairwise(stamps))
     odom = quad.client.last("ODOMETRY")
     assert odom.time_usec % 1000 == 0 and odom.time_usec <= 500_000
 
@@ -123,7 +124,7 @@ async def test_position_and_attitude_messages_report_the_true_state(quad: Harnes
     fw = quad.vehicle.firmware
     k = fw.model.kinematics()
     t_ms = quad.server.clock.boot_ms
-    lpn = [m for m in quad.client.of_type("LOCAL_POSITION_NED")][-1]
+    lpn = quad.client.of_type("LOCAL_POSITION_NED")[-1]
     att = [m for m in quad.client.of_type("ATTITUDE") if m.time_boot_ms == t_ms][-1]
     attq = [m for m in quad.client.of_type("ATTITUDE_QUATERNION") if m.time_boot_ms == t_ms][-1]
     assert lpn.z == pytest.approx(k.position[2], abs=0.02) and lpn.z == pytest.approx(-2.5, abs=0.1)

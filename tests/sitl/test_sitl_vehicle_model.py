@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from autopilot.control.params import GAIN_SETS, QuadParams, ThrustLimits, UgvParams
-from sitl.navigator import Navigator, Phase, Speeds
 from autopilot.control.rotation import body_rates, euler_to_quaternion, ned_to_body, quaternion_to_euler
+from sitl.navigator import Navigator, Phase, Speeds
 from sitl.vehicle_model import CTRL_POSITION, QuadModel, RoverModel
 
 NAN3 = (math.nan, math.nan, math.nan)
