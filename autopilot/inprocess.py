@@ -74,6 +74,53 @@ def _disturbance_tables(mission: Mission, n_quads: int, n_rovers: int, n_steps: 
     return table, slip
 
 
+def _plant_arrays(mission: Mission, loop: FormationLoop, arr: K.KernelArrays, n_steps: int, dt: float,
+                  seed: int) -> K.PlantArrays:
+    """The true plant (parametric uncertainty applied), its ground and disturbances, as the kernel takes them."""
+    nq, nr = arr.quad_x.shape[0], arr.rover_x.shape[0]
+    airframe: QuadParams = mission.airframe
+    plant = (airframe.model_vector(mission.plant.a_scale, mission.plant.b_scale)
+             if mission.plant.parametric_uncertainty else airframe.model_vector())
+    quad_ground = np.full(nq, mission.plant.ground_down_m if mission.plant.ground else np.inf)
+    quad_dist, rover_dist = _disturbance_tables(mission, nq, nr, n_steps, dt, seed)
+    rover_plant = mission.ugv.pack()
+    if mission.plant.parametric_uncertainty:
+        rover_plant[UGV_THETA:UGV_THETA + 2] /= mission.plant.b_scale
+    rover_plant_params = np.tile(rover_plant, (nr, 1)) if nr else np.zeros((0, UGV_N))
+    return K.PlantArrays(arr.quad_x, np.tile(plant, (nq, 1)), quad_dist, quad_ground, loop.att_gains,
+                         np.zeros((nq, 3, STATE_N)), arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work)
+
+
+def _place_vehicles(mission: Mission, loop: FormationLoop, arr: K.KernelArrays) -> np.ndarray:
+    """Start states; airborne quads start in their slots moving with their reference (no velocity step
+    at t = 0).  Returns the measured start state, from which the formation governors start."""
+    starts = start_positions(mission)
+    for i, v in enumerate(loop.vehicles):
+        pos, yaw = starts[v.name]
+        k = loop.kidx[i]
+        if v.type == "quad":
+            x = arr.quad_x[k]
+            x[Q_POS:Q_POS + 3] = pos
+            x[Q_EUL + 2] = yaw
+            if not (mission.plant.ground and pos[2] >= mission.plant.ground_down_m):
+                x[Q_VEL:Q_VEL + 3] = loop.reference_at_start(i)[REF_VEL:REF_VEL + 3]
+        else:
+            x = arr.rover_x[k]
+            x[R_X], x[R_Y], x[R_HEADING] = pos[0], pos[1], yaw
+    meas0 = np.zeros((len(loop.vehicles), C.M_N))
+    for i in range(len(loop.vehicles)):
+        K._measure(loop.kind[i], loop.kidx[i], arr.quad_x, arr.rover_x, loop.rover_params, meas0[i])
+    return meas0
+
+
+def _log_start(arr: K.KernelArrays, loop: FormationLoop, meas0: np.ndarray) -> None:
+    """Row 0 of the log: the initial state."""
+    arr.log[0, :, K.L_POS:K.L_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
+    arr.log[0, :, K.L_EUL:K.L_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
+    arr.log[0, :, K.L_REF_POS:K.L_REF_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
+    arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = loop.sp
+
+
 def simulate(mission: Mission, *, controller: str | None = None, gains: str | None = None,
              rate_hz: float | None = None, delay_ms: float = 0.0, seed: int | None = None,
              predict_horizon_s: float = 0.0, progress: Callable[[float], None] | None = None) -> SimResult:
@@ -89,50 +136,15 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     loop = FormationLoop.from_mission(mission, controller=controller, gains=gains,
                                       rate_hz=PHYSICS_HZ / ctrl_every)
     vehicles = loop.vehicles
-    kinds = [v.type for v in vehicles]
-    n_v = len(vehicles)
-    rovers = [i for i, k in enumerate(kinds) if k == "rover"]
-    nq, nr = n_v - len(rovers), len(rovers)
-    arr = K.KernelArrays(nq, nr, n_v, delay_steps + 2, n_steps // log_every + 1)
-    airframe: QuadParams = mission.airframe
-    plant = (airframe.model_vector(mission.plant.a_scale, mission.plant.b_scale)
-             if mission.plant.parametric_uncertainty else airframe.model_vector())
-    quad_plant = np.tile(plant, (nq, 1))
-    quad_ground = np.full(nq, mission.plant.ground_down_m if mission.plant.ground else np.inf)
-    att_state = np.zeros((nq, 3, STATE_N))
-    quad_dist, rover_dist = _disturbance_tables(mission, nq, nr, n_steps, dt, seed)
-    rover_plant = mission.ugv.pack()
-    if mission.plant.parametric_uncertainty:
-        rover_plant[UGV_THETA:UGV_THETA + 2] /= mission.plant.b_scale
-    rover_plant_params = np.tile(rover_plant, (nr, 1)) if nr else np.zeros((0, UGV_N))
-
-    # Airborne quads start in their slots moving with their reference (no velocity step at t = 0).
-    starts = start_positions(mission)
-    for i, v in enumerate(vehicles):
-        pos, yaw = starts[v.name]
-        k = loop.kidx[i]
-        if kinds[i] == "quad":
-            x = arr.quad_x[k]
-            x[Q_POS:Q_POS + 3] = pos
-            x[Q_EUL + 2] = yaw
-            if not (mission.plant.ground and pos[2] >= mission.plant.ground_down_m):
-                x[Q_VEL:Q_VEL + 3] = loop.reference_at_start(i)[REF_VEL:REF_VEL + 3]
-        else:
-            x = arr.rover_x[k]
-            x[R_X], x[R_Y], x[R_HEADING] = pos[0], pos[1], yaw
-    meas0 = np.zeros((n_v, C.M_N))
-    for i in range(n_v):
-        K._measure(loop.kind[i], loop.kidx[i], arr.quad_x, arr.rover_x, loop.rover_params, meas0[i])
+    rovers = [i for i, v in enumerate(vehicles) if v.type == "rover"]
+    arr = K.KernelArrays(len(vehicles) - len(rovers), len(rovers), len(vehicles), delay_steps + 2,
+                         n_steps // log_every + 1)
+    plant_arrays = _plant_arrays(mission, loop, arr, n_steps, dt, seed)
+    meas0 = _place_vehicles(mission, loop, arr)
     loop.start(meas0)
-    # Row 0 of the log: the initial state.
-    arr.log[0, :, K.L_POS:K.L_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
-    arr.log[0, :, K.L_EUL:K.L_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
-    arr.log[0, :, K.L_REF_POS:K.L_REF_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
-    arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = loop.sp
+    _log_start(arr, loop, meas0)
 
     timing = K.KernelTiming(dt, ctrl_every, delay_steps, log_every, predict_horizon_s)
-    plant_arrays = K.PlantArrays(arr.quad_x, quad_plant, quad_dist, quad_ground, loop.att_gains, att_state,
-                                 arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work)
     link = K.LinkArrays(arr.meas_hist, arr.predicted, arr.sp_hist, arr.log, loop.position.log_index(), arr.scratch)
     chunk = int(PHYSICS_HZ)
     wall0 = time.perf_counter()
@@ -143,12 +155,11 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
             progress((step0 + n) * dt)
     wall = time.perf_counter() - wall0
     log = arr.log
-    rovers = [i for i, k in enumerate(kinds) if k == "rover"]
     for i in rovers:  # a rover has no altitude reference: its z error is defined as 0
         log[:, i, K.L_REF_POS + 2] = log[:, i, K.L_POS + 2]
     return SimResult(
         mission=mission, controller=controller, gains=gains, rate_hz=PHYSICS_HZ / ctrl_every, delay_ms=delay_ms,
-        names=[v.name for v in vehicles], kinds=kinds, followed=[v.follow for v in vehicles],
+        names=[v.name for v in vehicles], kinds=[v.type for v in vehicles], followed=[v.follow for v in vehicles],
         offsets=[v.offset_m for v in vehicles], t=np.arange(log.shape[0]) * log_every * dt, log=log,
         command_variation=loop.variation.copy(), wall_time_s=wall,
     )
