@@ -12,11 +12,13 @@ class, so they run the same control code on the same arrays.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .control import loop as C
+from .control._jit import compiled_entry
 from .control.formation import FORM_N, REF_N, formation_init
 from .control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX
 from .control.registry import PositionController, get_controller
@@ -33,6 +35,7 @@ class FormationLoop:
     position: PositionController  # the quads' position controller (registry entry)
     loops: C.CompanionLoops  # every array companion_step reads and writes
     att_gains: np.ndarray  # onboard attitude gains of the selected set (the vehicles' own loop)
+    _step: Callable[..., None] | None = field(init=False, default=None, repr=False, compare=False)
 
     @property
     def names(self) -> list[str]:
@@ -111,8 +114,11 @@ class FormationLoop:
             self.sp[i, C.SP_YAW] = meas[i, C.M_EUL + 2]
 
     def step(self, tick: int, meas: np.ndarray) -> np.ndarray:
-        """Run loop tick ``tick`` on the measured states ``meas`` (n, M_N); returns the setpoints."""
-        C.companion_step(tick, self.dt, self.position.step, self.loops, meas)
+        """Run loop tick ``tick`` on the measured states ``meas`` (n, M_N, float64); returns the setpoints."""
+        meas = np.ascontiguousarray(meas, dtype=np.float64)
+        if self._step is None:  # typed once: the companion calls this every tick
+            self._step = compiled_entry(C.companion_step, tick, self.dt, self.position.step, self.loops, meas)
+        self._step(tick, self.dt, self.position.step, self.loops, meas)
         return self.sp
 
 

@@ -92,6 +92,18 @@ if ENABLED:
 
         return wrap
 
+    def compiled_entry(dispatcher, *args):
+        """``dispatcher``'s compiled overload for ``args``: a callable that skips numba's argument typing.
+
+        Typing a bundle of arrays and a first-class function costs tens of microseconds per call from
+        Python; a loop that calls a kernel with arguments of fixed types (the companion, each tick)
+        types them once here and calls the entry point after.  Arguments of other types must not
+        be passed to the result.
+        """
+        types = tuple(_numba.typeof(a) for a in args)
+        dispatcher.compile(types)
+        return dispatcher.overloads[types].entry_point
+
 else:
 
     def jit(fn):
@@ -99,3 +111,6 @@ else:
 
     def jit_signature(signature):
         return jit
+
+    def compiled_entry(dispatcher, *args):
+        return dispatcher
