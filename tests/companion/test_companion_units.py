@@ -16,7 +16,8 @@ from autopilot.companion.setpoint_paths import setpoint_path
 from autopilot.companion.measurement import MeasuredState
 from autopilot.control.rotation import euler_rates
 from autopilot.companion.paths import (
-    PathError, Quintic, approach_plan, check_separation, raise_references, rest_state, start_slots,
+    PathError, Quintic, approach_plan, check_separation, path_tables, raise_references, rest_state, start_slots,
+    stop_paths,
 )
 from autopilot.companion.targets import vehicle_endpoints
 from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL, REF_YAW, REF_YAW_RATE
@@ -49,6 +50,42 @@ def test_measured_state_in_the_mission_frame_and_a_rovers_controlled_point() -> 
     assert row[M_POS:M_POS + 2] == pytest.approx((1.0, 2.5))  # the point 0.5 m ahead of the axle
     assert row[M_VEL:M_VEL + 2] == pytest.approx((-0.1, 1.0))  # plus the turn: omega x a
     assert row[M_SPEED] == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.6, 2.5, -2.0])
+def test_a_rovers_controlled_point_is_ahead_along_its_heading_at_any_heading(yaw) -> None:
+    """The point P = axle + a (cos yaw, sin yaw) of a rigid body turning at r moves at v_axle + r a (-sin, cos)."""
+    a, yaw_rate, axle, axle_vel = 0.5, 0.7, (1.0, 2.0, -3.0), (0.4, -0.3, 0.0)
+    row = np.zeros(M_N)
+    samples = _samples(position=axle, velocity=axle_vel, yaw=yaw, yaw_rate=yaw_rate)
+    MeasuredState(True, point_offset_m=a).fill(*samples, row)
+    ahead = np.array([math.cos(yaw), math.sin(yaw)])
+    offset = row[M_POS:M_POS + 2] - np.array(axle[:2])
+    assert np.linalg.norm(offset) == pytest.approx(a, abs=1e-12)
+    assert offset @ ahead == pytest.approx(a, abs=1e-12)  # ahead, not behind or beside
+    turn = np.array([-math.sin(yaw), math.cos(yaw)])  # omega x (a ahead) / (r a)
+    assert row[M_VEL:M_VEL + 2] == pytest.approx(np.array(axle_vel[:2]) + yaw_rate * a * turn, abs=1e-12)
+    assert row[M_SPEED] == pytest.approx(np.array(axle_vel[:2]) @ ahead, abs=1e-12)  # forward speed: no turn share
+
+
+def test_a_stop_path_only_slows_down_and_comes_to_rest() -> None:
+    """From a moving reference the stop path decelerates monotonically: it never speeds up or turns back."""
+    mission = load_mission(PAPER)
+    loop = FormationLoop.from_mission(mission, rate_hz=100.0)
+    states = np.zeros((2, REF_N))
+    states[0, REF_POS:REF_POS + 3], states[0, REF_VEL:REF_VEL + 3] = (5.0, -1.0, -4.0), (1.5, 2.0, -0.5)
+    states[1, REF_POS:REF_POS + 3], states[1, REF_VEL:REF_VEL + 3] = (0.0, 3.0, 0.0), (-0.8, 0.0, 0.0)
+    ends, duration = stop_paths(states)
+    tables = path_tables(states, ends, duration, loop.dt)
+    for i in range(2):
+        v0 = states[i, REF_VEL:REF_VEL + 3]
+        vel = tables[i, :, REF_VEL:REF_VEL + 3]
+        speed = np.linalg.norm(vel, axis=1)
+        assert np.all(np.diff(speed) <= 1e-9)  # never faster than a tick before
+        assert np.all(vel @ v0 >= -1e-9)  # never backwards
+        assert speed[-1] == pytest.approx(0.0, abs=1e-9)
+        travelled = tables[i, -1, REF_POS:REF_POS + 3] - states[i, REF_POS:REF_POS + 3]
+        assert np.linalg.norm(travelled) <= np.linalg.norm(v0) * duration  # less than at constant speed
 
 
 def test_quintic_meets_both_reference_states() -> None:

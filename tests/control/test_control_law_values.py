@@ -133,3 +133,19 @@ def test_pid_velocity_corrections_are_clamped_to_the_velocity_limits():
     state, out = np.zeros((3, 2)), np.zeros(3)
     pid.pid_cascade(np.zeros(3), np.zeros(3), ref_pos, np.zeros(3), np.zeros(3), state, g, 0.01, False, out)
     np.testing.assert_allclose(out, [1.8 * 12.0 * 0.6, 1.8 * 12.0 * 0.8, 4.0 * -3.0], rtol=1e-12)
+
+
+def test_pid_derivative_term_is_the_rate_of_change_of_the_velocity_error():
+    """With a D gain, out = kp e + ki I + kd (e_k - e_{k-1}) / dt: a growing error adds to the output."""
+    g = pid_gains()
+    g[pid.PID_XY_VEL_D], g[pid.PID_Z_VEL_D] = 0.15, 0.25
+    kp, kd = np.array([1.8, 1.8, 4.0]), np.array([0.15, 0.15, 0.25])
+    state, out, dt = np.zeros((3, 2)), np.zeros(3), 0.01
+    prev_err = np.array([0.2, -0.1, 0.3])
+    state[:, pid.PID_STATE_PREV_ERR] = prev_err
+    vel = np.array([-0.3, 0.4, -0.2])  # at the reference position, moving: velocity error -vel
+    err = -vel
+    pid.pid_cascade(np.zeros(3), vel, np.zeros(3), np.zeros(3), np.zeros(3), state, g, dt, True, out)
+    expected = kp * err + kd * (err - prev_err) / dt  # the integral is still 0 on this step
+    assert np.all(np.abs(kd * (err - prev_err) / dt) > 1.0)  # the D share dominates: a sign slip would show
+    np.testing.assert_allclose(out, expected, rtol=1e-12)

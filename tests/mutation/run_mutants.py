@@ -21,13 +21,33 @@ Usage (from the repository root, with the project's venv active)::
 
     python tests/mutation/run_mutants.py --list                 # the mutants, numbered
     python tests/mutation/run_mutants.py --check                # every snippet still applies?
-    python tests/mutation/run_mutants.py                        # all of them (slow: minutes each)
+    python tests/mutation/run_mutants.py                        # all of them: about 4 minutes
     python tests/mutation/run_mutants.py sts-exponent pid-integral-output --timeout 120
     python tests/mutation/run_mutants.py --no-baseline 3 7      # by number, skip the clean run
 
 Before the mutants, the selected mutants' test paths run once on the unmutated copy (the
 baseline): a mutant is only "killed" if those tests pass without it.  The exit status is 0 when
 no selected mutant survived or went stale, 1 otherwise (2 for a failing baseline).
+
+How long it takes (2 cores, shared): the whole list (43 mutants) in about 4 minutes of wall
+time -- the baseline ~40 s, then 1.5-12 s per mutant (a mutated control file is recompiled by
+numba inside that time).  Mutants run one after the other, never in parallel.  The default
+per-mutant timeout (300 s) is far above any entry; ``--timeout 120`` is plenty.
+
+Adding a mutant: append a ``Mutant(name, path, original, replacement, tests)`` to ``MUTANTS``
+under its package's heading.
+
+* ``original`` must occur exactly once in ``path`` (take enough of the line to make it unique;
+  ``--check`` tells); the mutant must be a plausible bug (sign flip, off-by-one, dropped term,
+  wrong constant, inverted condition, skipped retry, ignored timeout ...) that *can* change
+  behaviour -- an equivalent mutant only lowers the score and should be replaced.
+* ``tests`` are the files that should catch it, from the matching ``tests/<folder>/`` (the
+  ``CONTROL``/``LINK``/... tuples above); prefer specific files over a slow folder, keeping one
+  mutant under ~15 s.
+* Run it alone (``python tests/mutation/run_mutants.py NAME``).  If it survives, add a test in
+  the matching ``tests/<folder>/`` that asserts the behaviour against a bound derived from the
+  spec (a paper equation, an exact kinematic relation, a timeout), not a recorded value.
+* When code moves (a file split, a rename), ``--check`` lists the stale entries: re-point them.
 
 The file is not named ``test_*.py``, so pytest never collects or imports it.
 """
@@ -51,6 +71,12 @@ CONTROL = ("tests/control",)
 LINK = ("tests/link",)
 COMPANION = ("tests/companion",)
 COMPANION_UNITS = ("tests/companion/test_companion_units.py",)
+LINK_COMMANDS = ("tests/link/test_link_commands.py", "tests/link/test_link_vehicle.py")
+LINK_ATTITUDE = ("tests/link/test_link_attitude.py",)
+MODE_REFUSALS = ("tests/companion/test_companion_mode_refusals.py",)
+DELAY_COMPENSATION = ("tests/companion/test_companion_delay_compensation.py",)
+POLICIES = ("tests/companion/test_companion_policies.py",)
+TICKER = ("tests/companion/test_companion_ticker.py",)
 
 
 @dataclass(frozen=True)
@@ -111,13 +137,27 @@ MUTANTS: tuple[Mutant, ...] = (
            "meas[v, M_VEL + i] * horizon + a * horizon * horizon", (*CONTROL, *COMPANION_UNITS)),
     # --- link: MAVLink ------------------------------------------------------------------------------
     Mutant("command-refusal-ignored", "link/vehicle.py",
-           "if check and result is not MavResult.ACCEPTED:", "if check and result is MavResult.ACCEPTED:", LINK),
-    Mutant("quaternion-w-sign", "link/quaternion.py",
-           "cr * cp * cy + sr * sp * sy,", "cr * cp * cy - sr * sp * sy,", LINK),
-    Mutant("quaternion-pitch-sign", "link/quaternion.py",
-           "2 * (w * y - z * x)", "2 * (w * y + z * x)", LINK),
-    Mutant("quaternion-normalize-zero", "link/quaternion.py",
-           "if not math.isfinite(norm) or norm < 1e-9:", "if not math.isfinite(norm):", LINK),
+           "if check and result is not MavResult.ACCEPTED:", "if check and result is MavResult.ACCEPTED:",
+           LINK_COMMANDS),
+    Mutant("command-retry-skipped", "link/commands.py",
+           "if in_progress or attempt >= policy.retries:", "if True:", LINK_COMMANDS),
+    Mutant("command-retry-off-by-one", "link/commands.py",
+           "if in_progress or attempt >= policy.retries:", "if in_progress or attempt >= policy.retries - 1:",
+           LINK_COMMANDS),
+    Mutant("command-in-progress-timeout-ignored", "link/commands.py",
+           "policy.in_progress_timeout_s if in_progress else policy.timeout_s", "policy.timeout_s", LINK_COMMANDS),
+    Mutant("command-ack-other-gcs-accepted", "link/commands.py",
+           "system_ok = ack.target_system in (0, self._connection.source_system)", "system_ok = True",
+           LINK_COMMANDS),
+    # link/quaternion.py is gone (pymavlink's QuaternionBase now): its three mutants moved to telemetry.py
+    Mutant("quaternion-conjugated", "link/telemetry.py",
+           "    return w, x, y, z\n", "    return w, -x, -y, -z\n", LINK_ATTITUDE),
+    Mutant("quaternion-pitch-sign", "link/telemetry.py",
+           "QuaternionBase([roll, pitch, yaw])", "QuaternionBase([roll, -pitch, yaw])", LINK_ATTITUDE),
+    Mutant("quaternion-normalize-zero", "link/telemetry.py",
+           "if not math.isfinite(norm) or norm < 1e-9:", "if not math.isfinite(norm):", LINK_ATTITUDE),
+    Mutant("link-timeout-ignored", "link/vehicle.py",
+           "self._clock() - self._last_rx < self.link_timeout_s", "self._clock() - self._last_rx < math.inf", LINK),
     Mutant("timesync-half-round-trip", "link/timesync.py",
            "offset_s = (tc1 - (ts1 + rtt_ns / 2)) * _NS", "offset_s = (tc1 - (ts1 + rtt_ns)) * _NS", LINK),
     Mutant("timesync-local-time-sign", "link/timesync.py",
@@ -125,22 +165,32 @@ MUTANTS: tuple[Mutant, ...] = (
            "return None if self.offset_s is None else vehicle_time_s + self.offset_s", LINK),
     Mutant("setpoint-finiteness", "link/setpoints.py",
            "if not all(math.isfinite(v) for v in checked):", "if False:", LINK),
-    # --- autopilot/companion --------------------------------------------------------------------------
-    # runner.py is being split (issue 8): after the merge, point these two at the new module.
-    Mutant("mode-switch-refusal-ignored", "autopilot/companion/runner.py",
-           "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=True)",
-           "await vehicle.command_long(command, *params, timeout=policy.timeout_s, retries=policy.retries, check=False)",
-           COMPANION),
-    Mutant("delay-compensation-age-zero", "autopilot/companion/runner.py",
+    # --- autopilot/companion (runner.py was split: script.py, ticker.py, control_tick.py, policies.py, ...) ---
+    Mutant("engage-refusal-ignored", "autopilot/companion/script.py",
+           "await craft.link.set_mode(offboard, check=True)", "await craft.link.set_mode(offboard, check=False)",
+           MODE_REFUSALS),
+    Mutant("release-refusal-ignored", "autopilot/companion/policies.py",  # Policies._switch
+           "timeout=policy.timeout_s, retries=policy.retries, check=True)",
+           "timeout=policy.timeout_s, retries=policy.retries, check=False)",
+           MODE_REFUSALS),
+    Mutant("delay-compensation-age-zero", "autopilot/companion/control_tick.py",
            "predict_measurements(self.meas[i:i + 1], acc[i:i + 1], c.measurement_age_s, self._predicted[i:i + 1])",
-           "predict_measurements(self.meas[i:i + 1], acc[i:i + 1], 0.0, self._predicted[i:i + 1])", COMPANION),
-    Mutant("lost-vehicle-never", "autopilot/companion/runner.py",
-           "if c.silence_s > self.options.lost_after_s and", "if c.silence_s > 1e9 * self.options.lost_after_s and",
-           COMPANION),
+           "predict_measurements(self.meas[i:i + 1], acc[i:i + 1], 0.0, self._predicted[i:i + 1])",
+           DELAY_COMPENSATION),
+    Mutant("lost-vehicle-never", "autopilot/companion/control_tick.py",
+           "if craft.silence_s > self.options.lost_after_s and",
+           "if craft.silence_s > 1e9 * self.options.lost_after_s and",
+           POLICIES),
+    Mutant("lost-leader-followers-not-held", "autopilot/companion/policies.py",
+           "        for other in held:\n            self._hold(other)\n", "", POLICIES),
+    Mutant("abort-lands-nobody", "autopilot/companion/policies.py",
+           "for c in self.crafts if c.stream is not None]", "for c in self.crafts if c.stream is None]", POLICIES),
+    Mutant("wait-until-timeout-ignored", "autopilot/companion/ticker.py",
+           "if self.clock.now() > deadline:", "if False:", TICKER),
     Mutant("rover-point-ahead-sign", "autopilot/companion/measurement.py",
-           "local[0] + ox + a * math.cos(yaw)", "local[0] + ox - a * math.cos(yaw)", COMPANION),
+           "local[0] + ox + a * math.cos(yaw)", "local[0] + ox - a * math.cos(yaw)", COMPANION_UNITS),
     Mutant("rover-point-velocity-sign", "autopilot/companion/measurement.py",
-           "ve += self.point_offset_m * rates[2] * c", "ve -= self.point_offset_m * rates[2] * c", COMPANION),
+           "ve += self.point_offset_m * rates[2] * c", "ve -= self.point_offset_m * rates[2] * c", COMPANION_UNITS),
     Mutant("stop-path-overshoot", "autopilot/companion/paths.py",
            "states[:, REF_POS:REF_POS + 3] + 0.5 * duration * states[:, REF_VEL:REF_VEL + 3]",
            "states[:, REF_POS:REF_POS + 3] + duration * states[:, REF_VEL:REF_VEL + 3]", COMPANION_UNITS),
