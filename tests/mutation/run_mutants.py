@@ -21,7 +21,7 @@ Usage (from the repository root, with the project's venv active)::
 
     python tests/mutation/run_mutants.py --list                 # the mutants, numbered
     python tests/mutation/run_mutants.py --check                # every snippet still applies?
-    python tests/mutation/run_mutants.py                        # all of them: about 4 minutes
+    python tests/mutation/run_mutants.py                        # all of them: 3-4 minutes
     python tests/mutation/run_mutants.py sts-exponent pid-integral-output --timeout 120
     python tests/mutation/run_mutants.py --no-baseline 3 7      # by number, skip the clean run
 
@@ -29,8 +29,8 @@ Before the mutants, the selected mutants' test paths run once on the unmutated c
 baseline): a mutant is only "killed" if those tests pass without it.  The exit status is 0 when
 no selected mutant survived or went stale, 1 otherwise (2 for a failing baseline).
 
-How long it takes (2 cores, shared): the whole list (43 mutants) in about 4 minutes of wall
-time -- the baseline ~40 s, then 1.5-12 s per mutant (a mutated control file is recompiled by
+How long it takes (2 cores, shared): the whole list (43 mutants) in 3-4 minutes of wall
+time -- the baseline 30-40 s, then 1.5-12 s per mutant (a mutated control file is recompiled by
 numba inside that time).  Mutants run one after the other, never in parallel.  The default
 per-mutant timeout (300 s) is far above any entry; ``--timeout 120`` is plenty.
 
