@@ -157,7 +157,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("quaternion-normalize-zero", "link/telemetry.py",
            "if not math.isfinite(norm) or norm < 1e-9:", "if not math.isfinite(norm):", LINK_ATTITUDE),
     Mutant("link-timeout-ignored", "link/vehicle_state.py",
-           "self._clock() - self._last_rx < self.link_timeout_s", "self._clock() - self._last_rx < math.inf", LINK),
+           "self._clock() - self._last_rx < self.link_timeout_s", "self._clock() - self._last_rx < float(\"inf\")", LINK),
     Mutant("timesync-half-round-trip", "link/timesync.py",
            "offset_s = (tc1 - (ts1 + rtt_ns / 2)) * _NS", "offset_s = (tc1 - (ts1 + rtt_ns)) * _NS", LINK),
     Mutant("timesync-local-time-sign", "link/timesync.py",
