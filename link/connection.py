@@ -16,6 +16,7 @@ from typing import Any, TypeVar
 
 from .dialect import MAVLinkMessage, mavlink
 from .errors import ConnectionClosed, LinkTimeout
+from .signing import Signing
 from .stats import ConnectionStats, Source
 from .tlog import PacketRecorder
 from .transport import Peer, Transport, open_transport
@@ -72,6 +73,7 @@ class Connection:
         source_system: int = 255,
         source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
         recorder: PacketRecorder | None = None,
+        signing: Signing | None = None,
     ) -> None:
         if not 1 <= source_system <= 255 or not 0 <= source_component <= 255:
             raise ValueError(f"source ids must be 1-255 / 0-255, got {source_system}/{source_component}")
@@ -81,7 +83,10 @@ class Connection:
         self.source_component = source_component
         self.stats = ConnectionStats()
         self._recorder = recorder
+        self.signing = signing
         self._encoder = mavlink.MAVLink(None, source_system, source_component)
+        if signing is not None:
+            signing.setup_encoder(self._encoder)
         self._transport: Transport | None = None
         self._handlers: dict[_SubscriptionKey, list[MessageHandler]] = {}
         self._peers_by_system: dict[int, Peer] = {}
@@ -93,7 +98,7 @@ class Connection:
     async def _open(self) -> None:
         try:
             self._transport = await open_transport(
-                self.endpoint, self.stats, self._handle_message, self._handle_transport_lost
+                self.endpoint, self.stats, self._handle_message, self._handle_transport_lost, self.signing
             )
         except BaseException:
             if self._recorder is not None:
@@ -186,6 +191,8 @@ class Connection:
         """
         if self._closed:
             raise ConnectionClosed(f"connection {self.url} is closed")
+        if self.signing is not None:
+            Signing.refresh(self._encoder)
         packet = message.pack(self._encoder)
         self._encoder.seq = (self._encoder.seq + 1) % _SEQ_MODULO
         peer = self._peers_by_system.get(target[0]) if target is not None else None
@@ -274,6 +281,7 @@ async def open_connection(
     source_system: int = 255,
     source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
     recorder: PacketRecorder | None = None,
+    signing: Signing | None = None,
 ) -> Connection:
     """Open a MAVLink connection.
 
@@ -281,11 +289,15 @@ async def open_connection(
     ``udpout://HOST:PORT`` (send first), ``tcp://HOST:PORT`` (client) or
     ``serial:///dev/DEVICE[:BAUD]`` (needs pyserial).  ``recorder`` (e.g. a
     :class:`~link.tlog.TlogRecorder`) receives every packet in both
-    directions; the connection owns it and closes it on close.
+    directions; the connection owns it and closes it on close.  With
+    ``signing`` (a :class:`~link.signing.Signing`) every packet sent is signed
+    and only validly signed packets are received (``signing.stats`` counts the
+    others).
     """
     endpoint = parse_url(url)
     connection = Connection(
-        url, endpoint, source_system=source_system, source_component=source_component, recorder=recorder
+        url, endpoint, source_system=source_system, source_component=source_component, recorder=recorder,
+        signing=signing,
     )
     await connection._open()
     return connection

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 
 from .dialect import MAVLinkMessage, mavlink
+from .signing import Signing
 from .stats import ConnectionStats
 
 __all__ = ["FrameParser"]
@@ -17,10 +18,13 @@ class FrameParser:
 
     Garbage, frames with a bad CRC or length and unknown message ids are
     counted in ``stats`` and dropped; only valid, known messages are returned.
+    With ``signing``, packets not validly signed with its key are dropped too
+    and counted in ``signing.stats`` (not as garbage).
     """
 
-    def __init__(self, stats: ConnectionStats) -> None:
+    def __init__(self, stats: ConnectionStats, signing: Signing | None = None) -> None:
         self._stats = stats
+        self._signing = signing
         self._mav = self._new_decoder()
 
     def feed(self, data: bytes) -> list[MAVLinkMessage]:
@@ -35,6 +39,8 @@ class FrameParser:
         messages: list[MAVLinkMessage] = []
         for message in decoded:
             if isinstance(message, mavlink.MAVLink_bad_data):
+                if self._signing is not None and self._signing.count_refusal(message):
+                    continue
                 self._stats.bad_bytes += len(message.data)
                 self._stats.parse_errors += 1
             elif isinstance(message, mavlink.MAVLink_unknown):
@@ -53,8 +59,9 @@ class FrameParser:
         self._stats.parse_errors += 1
         self._mav = self._new_decoder()
 
-    @staticmethod
-    def _new_decoder() -> mavlink.MAVLink:
+    def _new_decoder(self) -> mavlink.MAVLink:
+        if self._signing is not None:
+            return self._signing.decoder()
         decoder = mavlink.MAVLink(None)
         decoder.robust_parsing = True
         return decoder

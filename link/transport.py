@@ -19,6 +19,7 @@ from typing import Any, cast
 
 from .dialect import MAVLinkMessage
 from .framing import FrameParser
+from .signing import Signing
 from .stats import ConnectionStats
 from .urls import Endpoint, NetworkEndpoint, SerialEndpoint
 
@@ -36,10 +37,10 @@ LostHandler = Callable[[Exception | None], None]
 class Transport(abc.ABC):
     """Bytes out, decoded messages in."""
 
-    def __init__(self, stats: ConnectionStats, on_message: MessageSink) -> None:
+    def __init__(self, stats: ConnectionStats, on_message: MessageSink, signing: Signing | None = None) -> None:
         self._stats = stats
         self._on_message = on_message
-        self._parser = FrameParser(stats)
+        self._parser = FrameParser(stats, signing)  # with signing: only validly signed packets get through
 
     @abc.abstractmethod
     def send(self, data: bytes, peer: Peer | None) -> bool:
@@ -66,24 +67,28 @@ class UdpTransport(Transport, asyncio.DatagramProtocol):
     one always sends to its remote address.
     """
 
-    def __init__(self, stats: ConnectionStats, on_message: MessageSink) -> None:
-        super().__init__(stats, on_message)
+    def __init__(self, stats: ConnectionStats, on_message: MessageSink, signing: Signing | None = None) -> None:
+        super().__init__(stats, on_message, signing)
         self._transport: asyncio.DatagramTransport | None = None
         self._connected = False
         self._peers: dict[Peer, None] = {}  # insertion-ordered set
 
     @classmethod
-    async def listen(cls, host: str, port: int, stats: ConnectionStats, on_message: MessageSink) -> UdpTransport:
+    async def listen(cls, host: str, port: int, stats: ConnectionStats, on_message: MessageSink,
+                     signing: Signing | None = None) -> UdpTransport:
         """Bind ``host:port`` and accept datagrams from anyone."""
         loop = asyncio.get_running_loop()
-        _, protocol = await loop.create_datagram_endpoint(lambda: cls(stats, on_message), local_addr=(host, port))
+        _, protocol = await loop.create_datagram_endpoint(lambda: cls(stats, on_message, signing),
+                                                          local_addr=(host, port))
         return protocol
 
     @classmethod
-    async def connect(cls, host: str, port: int, stats: ConnectionStats, on_message: MessageSink) -> UdpTransport:
+    async def connect(cls, host: str, port: int, stats: ConnectionStats, on_message: MessageSink,
+                      signing: Signing | None = None) -> UdpTransport:
         """Open a socket connected to ``host:port`` (the OS picks the local address)."""
         loop = asyncio.get_running_loop()
-        _, protocol = await loop.create_datagram_endpoint(lambda: cls(stats, on_message), remote_addr=(host, port))
+        _, protocol = await loop.create_datagram_endpoint(lambda: cls(stats, on_message, signing),
+                                                          remote_addr=(host, port))
         protocol._connected = True
         return protocol
 
@@ -122,26 +127,29 @@ class UdpTransport(Transport, asyncio.DatagramProtocol):
 class StreamTransport(Transport, asyncio.Protocol):
     """A point-to-point byte stream: a TCP connection or a serial device."""
 
-    def __init__(self, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler) -> None:
-        super().__init__(stats, on_message)
+    def __init__(self, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler,
+                 signing: Signing | None = None) -> None:
+        super().__init__(stats, on_message, signing)
         self._on_lost = on_lost
         self._reader: asyncio.BaseTransport | None = None
         self._writer: asyncio.WriteTransport | None = None
 
     @classmethod
     async def connect_tcp(
-        cls, host: str, port: int, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler
+        cls, host: str, port: int, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler,
+        signing: Signing | None = None,
     ) -> StreamTransport:
         """Connect to a TCP server."""
         loop = asyncio.get_running_loop()
-        transport, protocol = await loop.create_connection(lambda: cls(stats, on_message, on_lost), host, port)
+        transport, protocol = await loop.create_connection(lambda: cls(stats, on_message, on_lost, signing), host, port)
         transport.get_extra_info("socket").setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         protocol._writer = transport
         return protocol
 
     @classmethod
     async def open_serial(
-        cls, device: str, baudrate: int, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler
+        cls, device: str, baudrate: int, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler,
+        signing: Signing | None = None,
     ) -> StreamTransport:
         """Open a serial device (POSIX): pyserial configures the line, asyncio pipes move the bytes."""
         try:
@@ -151,7 +159,7 @@ class StreamTransport(Transport, asyncio.Protocol):
                 "serial:// URLs need pyserial; install it with: pip install 'mavformation[serial]'"
             ) from error
         loop = asyncio.get_running_loop()
-        protocol = cls(stats, on_message, on_lost)
+        protocol = cls(stats, on_message, on_lost, signing)
         with contextlib.ExitStack() as cleanup:
             port = cleanup.enter_context(serial.Serial(device, baudrate))
             # open() only wraps a duplicated descriptor here: no filesystem access that could block.
@@ -188,18 +196,21 @@ class StreamTransport(Transport, asyncio.Protocol):
 
 
 async def open_transport(
-    endpoint: Endpoint, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler
+    endpoint: Endpoint, stats: ConnectionStats, on_message: MessageSink, on_lost: LostHandler,
+    signing: Signing | None = None,
 ) -> Transport:
     """Open the transport described by ``endpoint``.
 
     ``on_lost`` is called when a stream transport's peer goes away; UDP has no
-    such notion.
+    such notion.  With ``signing``, only packets validly signed with its key
+    are delivered (the others are counted in ``signing.stats``).
     """
     if isinstance(endpoint, SerialEndpoint):
-        return await StreamTransport.open_serial(endpoint.device, endpoint.baudrate, stats, on_message, on_lost)
+        return await StreamTransport.open_serial(endpoint.device, endpoint.baudrate, stats, on_message, on_lost,
+                                                 signing)
     assert isinstance(endpoint, NetworkEndpoint)
     if endpoint.scheme == "udpin":
-        return await UdpTransport.listen(endpoint.host, endpoint.port, stats, on_message)
+        return await UdpTransport.listen(endpoint.host, endpoint.port, stats, on_message, signing)
     if endpoint.scheme == "udpout":
-        return await UdpTransport.connect(endpoint.host, endpoint.port, stats, on_message)
-    return await StreamTransport.connect_tcp(endpoint.host, endpoint.port, stats, on_message, on_lost)
+        return await UdpTransport.connect(endpoint.host, endpoint.port, stats, on_message, signing)
+    return await StreamTransport.connect_tcp(endpoint.host, endpoint.port, stats, on_message, on_lost, signing)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import signal
 import sys
 from collections.abc import Callable
@@ -18,12 +19,17 @@ from dataclasses import replace
 from rich.console import Console
 from rich.table import Table
 
+from .access import Peer, parse_peer
 from .clock import ClockMode, NetworkLockstep, RealTime
 from .config import VehicleSpec, parse_vehicle_spec
 from .faults import Faults, LinkFaults
 from .server import Ports, SitlConfig, SitlServer
+from .signing import SigningKeyError, read_key_file
 
 PROG = "formation sitl"
+KEY_FILE_ENV = "MAVFORMATION_SIGNING_KEY_FILE"  # the key file when --signing-key is not given
+OPEN_WARNING = ("warning: no --signing-key and no --allow: any peer that reaches these ports may arm, disarm and "
+                "fly the vehicles (as PX4 without signing)")
 
 # A mission file's path -> its vehicles and configuration; raises UsageError for a bad file.
 MissionResolver = Callable[[str], tuple[list[VehicleSpec], SitlConfig]]
@@ -53,6 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duplicate", type=float, default=0.0, help="datagram duplication probability")
     parser.add_argument("--reorder", type=float, default=0.0, help="probability a datagram is overtaken")
     parser.add_argument("--seed", type=int, default=None, help="fault RNG seed (default: the mission's, else 0)")
+    parser.add_argument("--signing-key", metavar="FILE", default=None,
+                        help="MAVLink 2 signing key file (64 hex digits, or a passphrase hashed with SHA-256): sign "
+                             f"everything, accept only signed packets (default: ${KEY_FILE_ENV})")
+    parser.add_argument("--allow", action="append", default=[], metavar="SYSID[:COMPID]",
+                        help="only this peer may command the vehicles (repeatable; default: anyone)")
 
 
 def _check_port(name: str, value: int, count: int, allow_zero: bool = False) -> None:
@@ -85,6 +96,24 @@ def _clock(args: argparse.Namespace) -> ClockMode:
     return RealTime(args.speedup)
 
 
+def signing_key(path: str | None) -> bytes | None:
+    """The key of ``--signing-key`` (else of $MAVFORMATION_SIGNING_KEY_FILE); None: no signing."""
+    path = path or os.environ.get(KEY_FILE_ENV) or None
+    if path is None:
+        return None
+    try:
+        return read_key_file(path)
+    except SigningKeyError as exc:
+        raise UsageError(f"--signing-key: {exc}") from None
+
+
+def _allow(texts: list[str]) -> tuple[Peer, ...]:
+    try:
+        return tuple(parse_peer(text) for text in texts)
+    except ValueError as exc:
+        raise UsageError(f"--allow: {exc}") from None
+
+
 def build_server(args: argparse.Namespace, resolve_mission: MissionResolver | None = None) -> SitlServer:
     """The server the arguments describe; ``UsageError`` for bad arguments."""
     if args.mission and args.vehicle:
@@ -111,7 +140,8 @@ def build_server(args: argparse.Namespace, resolve_mission: MissionResolver | No
     seed = args.seed if args.seed is not None else config.seed
     ports = Ports(remote_base=args.base_port, local_base=args.local_base_port, remote_host=args.host,
                   bind_host=args.bind)
-    return SitlServer(specs, replace(config, clock=_clock(args), ports=ports, faults=_faults(args), seed=seed))
+    return SitlServer(specs, replace(config, clock=_clock(args), ports=ports, faults=_faults(args), seed=seed,
+                                     signing_key=signing_key(args.signing_key), allow=_allow(args.allow)))
 
 
 def print_vehicles(server: SitlServer, console: Console) -> None:
@@ -130,6 +160,17 @@ def print_vehicles(server: SitlServer, console: Console) -> None:
             table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), f"{host}:{port}",
                           f"udpin://0.0.0.0:{port}")
     console.print(table)
+    config = server.config
+    access = ", ".join(f"{s}" if c is None else f"{s}:{c}" for s, c in config.allow)
+    console.print(f"signing: {'required' if server.signing else 'off'}; may command: "
+                  f"{access or ('signed peers' if server.signing else 'anyone')}")
+
+
+def print_refusals(server: SitlServer, console: Console) -> None:
+    """What signing and the allow list refused, per vehicle (only when something was)."""
+    for name, counts in server.refusals().items():
+        if any(counts.values()):
+            console.print(f"{name}: refused " + ", ".join(f"{k} {n}" for k, n in counts.items() if n))
 
 
 async def serve(server: SitlServer, console: Console) -> None:
@@ -142,10 +183,13 @@ async def serve(server: SitlServer, console: Console) -> None:
         await server.start()
         try:
             print_vehicles(server, console)
+            if not server.signing and not server.config.allow:
+                print(OPEN_WARNING, file=sys.stderr)
             console.print("Ctrl-C to stop.")
             await stop.wait()
         finally:
             await server.stop()
+            print_refusals(server, console)
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.remove_signal_handler(sig)

@@ -11,13 +11,18 @@ from __future__ import annotations
 
 import socket
 from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from .clock import SimClock
 from .faults import ChannelStats, FaultyChannel, LinkFaults
+from .signing import SigningCounters
+
+if TYPE_CHECKING:
+    from .access import Access
+    from .signing import VehicleSigning
 
 Address = tuple[str, int]
 MAX_DATAGRAM = 65535
@@ -33,6 +38,7 @@ class LinkStats:
     tx_datagrams: int = 0
     tx_errors: int = 0
     tx_unsent: int = 0  # no peer and no default remote yet, or the socket is closed
+    signing: SigningCounters = field(default_factory=SigningCounters)  # with a key: packets refused, by reason
 
 
 @dataclass(frozen=True)
@@ -53,6 +59,8 @@ class UdpEndpoint:
         self._clock = clock
         self._seed = seed
         self._sock: socket.socket | None = None
+        self.signing: VehicleSigning | None = None  # with a key, only validly signed packets are delivered
+        self.access: Access | None = None  # with an allow list, only allowed senders become the peer
         self.set_faults(faults)
 
     # --- lifecycle -------------------------------------------------------------------------------
@@ -113,12 +121,18 @@ class UdpEndpoint:
     def _parse(self, data: bytes) -> tuple[Any, ...]:
         stats = self.stats
         stats.rx_datagrams += 1
-        parser = mavlink.MAVLink(None)
-        parser.robust_parsing = True
+        signing = self.signing
+        if signing is not None:
+            parser = signing.decoder()
+        else:
+            parser = mavlink.MAVLink(None)
+            parser.robust_parsing = True
         parsed = parser.parse_buffer(data) or []
         valid = []
         for msg in parsed:
             if isinstance(msg, mavlink.MAVLink_bad_data):
+                if signing is not None and signing.count_refusal(msg):
+                    continue  # refused by the signature check: counted in stats.signing, not as garbage
                 stats.rx_bad_packets += 1
                 stats.rx_garbage_bytes += len(msg.data)
             elif isinstance(msg, mavlink.MAVLink_unknown):
@@ -139,10 +153,12 @@ class UdpEndpoint:
             self._uplink.push(now, datagram)
 
     def deliver(self) -> list[Datagram]:
-        """Datagrams whose delivery time has come; those with a valid packet make their sender the peer."""
+        """Datagrams whose delivery time has come; those with a valid packet (from an allowed sender, with an
+        allow list) make their sender the peer."""
         out = self._uplink.release(self._clock.now_us)
+        access = self.access
         for datagram in out:
-            if datagram.messages:
+            if datagram.messages and (access is None or any(access.trusts(m) for m in datagram.messages)):
                 self.peer = datagram.peer
         return out
 

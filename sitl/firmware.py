@@ -28,6 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.rotation import Vector3
 
+from .access import Access, on_setup_signing
 from .battery import Battery
 from .clock import SimClock
 from .commands import CAPABILITIES, FORCE_MAGIC, Command, CommandHandler, Commands
@@ -40,6 +41,7 @@ from .param_protocol import ParamProtocol
 from .parameters import ParamTable
 from .physics import paper_disturbance
 from .setpoints import AttitudeSetpoint, BodyRateSetpoint, DriveSetpoint, PositionSetpoint, Setpoint
+from .signing import VehicleSigning
 from .supervision import DATALINK_LOSS_ACTIONS, LAND_DETECT_S, OFFBOARD_LOSS_ACTIONS, FailsafeAction, Supervisor
 from .telemetry import MESSAGES, GeoOrigin, Snapshot, Streams, build_heartbeat, build_system_time
 from .vehicle_model import QuadModel, RoverModel
@@ -91,6 +93,8 @@ class Firmware:
         self.stats = FirmwareStats()
         self._disturbance = disturbance
         self.mav = mavlink.MAVLink(endpoint, identity.sysid, identity.compid)
+        self.signing: VehicleSigning | None = None  # set by the server with a key (sitl.signing)
+        self.access = Access()  # who may command (sitl.access); the server sets the allow list
         self.streams = Streams(clock.tick_us)
         self.navigator = Navigator()
         self.local_origin: Vector3 = model.position_ned
@@ -116,6 +120,7 @@ class Firmware:
             "SET_POSITION_TARGET_LOCAL_NED": self.intake.on_set_position_target,
             "TIMESYNC": self._on_timesync,
             "PING": self._on_ping,
+            "SETUP_SIGNING": lambda msg: on_setup_signing(self, msg),
         }
         self.apply_params()
 
@@ -201,6 +206,7 @@ class Firmware:
         repeatable.
         """
         encoder = mavlink.MAVLink(None, self.identity.sysid, self.identity.compid)
+        encoder.signing = self.mav.signing  # signed like the rest (then no longer the same bytes each time)
         snap = self.snapshot()
         return [bytes(build_heartbeat(snap).pack(encoder)), bytes(build_system_time(snap).pack(encoder))]
 
@@ -209,6 +215,8 @@ class Firmware:
     def handle(self, datagram: Datagram) -> None:
         """Act on every message of a delivered datagram; a message that breaks a handler is logged and counted."""
         for msg in datagram.messages:
+            if not self.access.permits(msg):  # a stranger's command (sitl.access): dropped, counted
+                continue
             handler = self._handlers.get(msg.get_type())
             if handler is None:
                 self.stats.ignored += 1

@@ -29,6 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimits, UgvParams
 
+from .access import Access, Peer
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
 from .config import DisturbanceConfig, PlantConfig, VehicleSpec, parse_vehicle_spec  # noqa: F401 (re-exported)
@@ -37,6 +38,7 @@ from .faults import LinkFaults
 from .firmware import Firmware, Identity
 from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable
 from .setpoints import SETPOINT_MESSAGES
+from .signing import VehicleSigning
 from .telemetry import GeoOrigin
 from .vehicle_model import PHYSICS_HZ, QuadModel, RoverModel
 
@@ -73,6 +75,8 @@ class SitlConfig:
     gains: GainSet = GAIN_SETS["paper"]
     plant: PlantConfig = PlantConfig(parametric_uncertainty=False)  # uncertainty scales, ground
     disturbance: DisturbanceConfig = DisturbanceConfig(paper=False)
+    signing_key: bytes | None = None  # 32 bytes: sign everything, accept only validly signed packets (sitl.signing)
+    allow: tuple[Peer, ...] = ()  # only these (sysid, compid or None) may command; empty: anyone (sitl.access)
 
 
 @dataclass
@@ -161,6 +165,13 @@ class SitlServer:
         endpoint = UdpEndpoint(cfg.ports.local(index), cfg.ports.remote(index), self.clock, cfg.faults,
                                f"{cfg.seed}:{index}")
         firmware = Firmware(identity, model, params, self.clock, endpoint, battery, cfg.origin, cfg.disturbance)
+        firmware.access = Access(cfg.allow)
+        if cfg.allow:
+            endpoint.access = firmware.access
+        if cfg.signing_key is not None:
+            signing = VehicleSigning(cfg.signing_key, endpoint.stats.signing)
+            signing.setup_encoder(firmware.mav)
+            endpoint.signing = firmware.signing = signing
         return SimVehicle(spec, identity, firmware, endpoint)
 
     # --- lifecycle -------------------------------------------------------------------------------
@@ -224,6 +235,20 @@ class SitlServer:
     def now_s(self) -> float:
         return self.clock.now_s
 
+    @property
+    def signing(self) -> bool:
+        return self.config.signing_key is not None
+
+    def refusals(self) -> dict[str, dict[str, int]]:
+        """Per vehicle: packets refused by signing (unsigned, bad_signature, replayed) and strangers'
+        commanding messages ignored (not_allowed), SETUP_SIGNING refused."""
+        out = {}
+        for v in self.vehicles:
+            sig, access = v.endpoint.stats.signing, v.firmware.access.stats
+            out[v.name] = {"unsigned": sig.unsigned, "bad_signature": sig.bad_signature, "replayed": sig.replayed,
+                           "not_allowed": access.refused_total, "setup_signing_refused": access.setup_signing_refused}
+        return out
+
     def set_faults(self, faults: LinkFaults, vehicle: str | None = None) -> None:
         """Fault injection on one vehicle's link (or all); takes effect at the next tick."""
         for v in self.vehicles:
@@ -235,6 +260,7 @@ class SitlServer:
     def _tick(self) -> None:
         """One tick for every vehicle (datagrams already accepted into the uplinks)."""
         for v in self.vehicles:
+            VehicleSigning.refresh(v.firmware.mav)  # signing timestamps keep up with the wall clock
             for datagram in v.endpoint.deliver():
                 v.firmware.handle(datagram)
             v.firmware.update()
