@@ -28,6 +28,7 @@ import numpy as np
 from autopilot.mission import Mission
 from autopilot.sitl_specs import sitl_config, vehicle_specs
 from link import CommandPolicy, Connection, MAVLinkMessage, TlogRecorder, Vehicle, mavlink, open_connection
+from link.signing import Signing
 from sitl.clock import LOCKSTEP_UNIX_EPOCH_US, Lockstep, RealTime
 from sitl.config import DisturbanceConfig
 from sitl.faults import Faults, LinkFaults
@@ -44,6 +45,8 @@ PORT_ATTEMPTS = 20
 # link's command timeouts are wall time; in lockstep the simulation runs several times faster, so an
 # ACK lost to --link-loss must be re-asked sooner (PX4 disarms 10 s after arming without a takeoff).
 LOCKSTEP_COMMAND_POLICY = CommandPolicy(timeout_s=0.1, retries=10)
+# The bundled vehicles obey only the companion (link's default source identity: GCS 255, component 190).
+COMPANION_PEER = (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
 
 
 class LockstepClock:
@@ -150,8 +153,12 @@ def sitl_tick_s(rate_hz: float) -> float:
 @contextlib.asynccontextmanager
 async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: float, out_dir: Path,
                            lockstep: bool = False, speedup: float = 1.0, latency_s: float = 0.0,
-                           loss: float = 0.0) -> AsyncIterator[BundledVehicles]:
-    """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``)."""
+                           loss: float = 0.0, signing_key: bytes | None = None) -> AsyncIterator[BundledVehicles]:
+    """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``).
+
+    The vehicles obey only the companion's identity (``COMPANION_PEER``); with ``signing_key`` both
+    sides sign everything and accept only signed packets (``link.signing``, ``sitl.signing``).
+    """
     specs = vehicle_specs(mission)
     faults = LinkFaults.both(Faults(loss=loss, latency_s=latency_s))
     disturbance = dataclasses.replace(mission.disturbance, paper=False)  # switched on at mission t = 0
@@ -160,12 +167,14 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
         config = sitl_config(
             mission, clock=Lockstep() if lockstep else RealTime(speedup), faults=faults, disturbance=disturbance,
             gains=mission.gain_set(mission.resolve_gains("fly", gains)), tick_s=sitl_tick_s(rate_hz),
-            ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK))
+            ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK),
+            signing_key=signing_key, allow=(COMPANION_PEER,))
         server = SitlServer(specs, config)
         clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)
         async with contextlib.AsyncExitStack() as stack:
             try:
-                connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog", clock)
+                connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog", clock,
+                                             None if signing_key is None else Signing(signing_key, link_id=i))
                                for i, s in enumerate(specs)]
             except OSError:  # the block was taken meanwhile: another one
                 if attempt == PORT_ATTEMPTS - 1:
@@ -191,8 +200,9 @@ def _paper_disturbance(d: DisturbanceConfig) -> Disturbance | None:
         t, d.onset_s, d.ramp_s, d.step_mps2, d.sine_amplitude_mps2, d.sine_rate_radps)] * 2)
 
 
-async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, clock: Clock) -> Connection:
+async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, clock: Clock,
+                  signing: Signing | None = None) -> Connection:
     recorder = TlogRecorder(tlog, clock=lambda: clock.unix_epoch_s + clock.now())
-    connection = await open_connection(url, recorder=recorder)
+    connection = await open_connection(url, recorder=recorder, signing=signing)
     stack.push_async_callback(connection.close)
     return connection

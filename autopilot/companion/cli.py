@@ -14,6 +14,7 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import os
 import signal
 from collections.abc import AsyncIterator
 from dataclasses import dataclass
@@ -29,6 +30,7 @@ from autopilot.errors import UserError
 from autopilot.mission import Mission, load_mission
 from autopilot.report import print_report
 from autopilot.run_report import run_metrics, write_run
+from link.signing import KEY_FILE_ENV, SigningKeyError, read_key_file
 
 from .clock import Clock, RealTimeClock
 from .errors import FlightError
@@ -62,6 +64,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="use telemetry as it arrives (no prediction over its age)")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--signing-key", metavar="FILE", default=None,
+                   help="MAVLink 2 signing key file (64 hex digits, or a passphrase hashed with SHA-256): sign "
+                        f"everything, accept only signed packets (default: ${KEY_FILE_ENV}; docs/safety.md)")
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,17 @@ def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledS
     return bundled
 
 
+def signing_key(path: str | None) -> bytes | None:
+    """The key of ``--signing-key`` (else of $MAVFORMATION_SIGNING_KEY_FILE); None: no signing."""
+    path = path or os.environ.get(KEY_FILE_ENV) or None
+    if path is None:
+        return None
+    try:
+        return read_key_file(path)
+    except SigningKeyError as exc:
+        raise UserError(f"--signing-key: {exc}") from None
+
+
 def run(args: argparse.Namespace) -> int:
     console = Console()
     logging.basicConfig(level=logging.WARNING, format="%(message)s",
@@ -117,13 +133,14 @@ def run(args: argparse.Namespace) -> int:
     endpoints = vehicle_endpoints(mission, args.connect)
     options = fly_options(args, mission)
     bundled = _check(args, endpoints)
+    key = signing_key(getattr(args, "signing_key", None))
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     if options.gains == "paper" and options.rate_hz < PAPER_GAINS_MIN_RATE_HZ:
         console.print(f"note: the paper gain set is a 1 kHz design and diverges at {options.rate_hz:g} Hz "
                       "(docs/control.md); --gains tuned flies the companion's set", style="yellow")
     try:
-        result = asyncio.run(_fly(mission, options, endpoints, bundled, out, console))
+        result = asyncio.run(_fly(mission, options, endpoints, bundled, out, console, key))
     except asyncio.CancelledError:  # SIGTERM
         Console(stderr=True).print("terminated: every vehicle flown was commanded to land", markup=False)
         return 143
@@ -135,13 +152,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 async def _fly(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpoint],
-               bundled: BundledSettings | None, out: Path, console: Console) -> FlightResult:
+               bundled: BundledSettings | None, out: Path, console: Console,
+               signing_key: bytes | None = None) -> FlightResult:
     task = asyncio.current_task()
     assert task is not None
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGTERM, task.cancel)
     try:
-        async with _vehicles(mission, options, endpoints, bundled, out) as companion:
+        async with _vehicles(mission, options, endpoints, bundled, out, signing_key) as companion:
             view = loop.create_task(LiveView(companion, console).run()) if console.is_terminal else None
             try:
                 return await companion.fly()
@@ -155,18 +173,19 @@ async def _fly(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpo
 
 @contextlib.asynccontextmanager
 async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpoint],
-                    bundled: BundledSettings | None, out: Path) -> AsyncIterator[Companion]:
+                    bundled: BundledSettings | None, out: Path,
+                    signing_key: bytes | None = None) -> AsyncIterator[Companion]:
     """A companion for the vehicles at ``endpoints``, or for bundled SITL vehicles."""
     if bundled is None:
         clock: Clock = RealTimeClock()
-        async with open_targets(endpoints, out, lambda: clock.unix_epoch_s + clock.now()) as targets:
+        async with open_targets(endpoints, out, lambda: clock.unix_epoch_s + clock.now(), signing_key) as targets:
             yield Companion(mission, targets, clock, options)
         return
     from .bundled import bundled_vehicles  # imports the SITL only when it is flown
 
     async with bundled_vehicles(mission, gains=options.gains, rate_hz=options.rate_hz, out_dir=out,
                                 lockstep=bundled.lockstep, speedup=bundled.speedup, latency_s=bundled.latency_s,
-                                loss=bundled.loss) as sitl:
+                                loss=bundled.loss, signing_key=signing_key) as sitl:
         yield sitl.companion(mission, options)
 
 

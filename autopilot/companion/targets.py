@@ -17,6 +17,7 @@ from pathlib import Path
 from autopilot.errors import UserError
 from autopilot.mission import Mission
 from link import TlogRecorder, open_connection, parse_url
+from link.signing import Signing
 
 from .craft import Target
 
@@ -83,18 +84,19 @@ def _check_shared_urls(endpoints: Mapping[str, Endpoint]) -> None:
 
 
 @contextlib.asynccontextmanager
-async def open_targets(endpoints: Mapping[str, Endpoint], out_dir: Path,
-                       unix_time: Callable[[], float]) -> AsyncIterator[list[Target]]:
-    """One connection per distinct URL, each recording ``out_dir/<names>.tlog``."""
+async def open_targets(endpoints: Mapping[str, Endpoint], out_dir: Path, unix_time: Callable[[], float],
+                       signing_key: bytes | None = None) -> AsyncIterator[list[Target]]:
+    """One connection per distinct URL, each recording ``out_dir/<names>.tlog`` (signed with ``signing_key``)."""
     by_url: dict[str, list[str]] = {}
     for name, endpoint in endpoints.items():
         by_url.setdefault(endpoint.url, []).append(name)
     async with contextlib.AsyncExitStack() as stack:
         targets = []
-        for url, names in by_url.items():
+        for link_id, (url, names) in enumerate(by_url.items()):
             recorder = TlogRecorder(out_dir / f"{'+'.join(names)}.tlog", clock=unix_time)
+            signing = None if signing_key is None else Signing(signing_key, link_id=link_id % 256)
             try:
-                connection = await open_connection(url, recorder=recorder)
+                connection = await open_connection(url, recorder=recorder, signing=signing)
             except (OSError, ImportError) as exc:
                 raise UserError(f"--connect: cannot open {url}: {exc}") from None
             stack.push_async_callback(connection.close)
