@@ -166,6 +166,11 @@ def print_vehicles(server: SitlServer, console: Console) -> None:
                   f"{access or ('signed peers' if server.signing else 'anyone')}")
 
 
+def startup_warning(server: SitlServer) -> str | None:
+    """The warning ``formation sitl`` prints when anyone may command the vehicles (None: someone is trusted)."""
+    return OPEN_WARNING if not server.signing and not server.config.allow else None
+
+
 def print_refusals(server: SitlServer, console: Console) -> None:
     """What signing and the allow list refused, per vehicle (only when something was)."""
     for name, counts in server.refusals().items():
@@ -183,8 +188,9 @@ async def serve(server: SitlServer, console: Console) -> None:
         await server.start()
         try:
             print_vehicles(server, console)
-            if not server.signing and not server.config.allow:
-                print(OPEN_WARNING, file=sys.stderr)
+            warning = startup_warning(server)
+            if warning is not None:
+                print(warning, file=sys.stderr)
             console.print("Ctrl-C to stop.")
             await stop.wait()
         finally:
