@@ -320,9 +320,9 @@ class SitlServer:
         while True:
             for v, queue in zip(self.vehicles, pending, strict=True):
                 queue.extend(v.endpoint.drain())
-            if all(_has_setpoint(queue) for queue in pending):
+            if all(_has_setpoint(queue, v.firmware.access) for v, queue in zip(self.vehicles, pending, strict=True)):
                 for i, (v, queue) in enumerate(zip(self.vehicles, pending, strict=True)):
-                    v.endpoint.accept(_take_through_setpoint(queue))
+                    v.endpoint.accept(_take_through_setpoint(queue, v.firmware.access))
                     granted_once[i] = True
                 for _ in range(frame_ticks):
                     self._tick()
@@ -351,20 +351,21 @@ def _log_crash(task: asyncio.Task[None]) -> None:
         log.error("the SITL clock stopped", exc_info=task.exception())
 
 
-def _is_grant(datagram: Datagram) -> bool:
-    return any(msg.get_type() in SETPOINT_MESSAGES for msg in datagram.messages)
+def _is_grant(datagram: Datagram, access: Access) -> bool:
+    """A setpoint from a sender who may command (a stranger's setpoints do not pace the simulation)."""
+    return any(msg.get_type() in SETPOINT_MESSAGES and access.trusts(msg) for msg in datagram.messages)
 
 
-def _has_setpoint(queue: deque[Datagram]) -> bool:
-    return any(_is_grant(d) for d in queue)
+def _has_setpoint(queue: deque[Datagram], access: Access) -> bool:
+    return any(_is_grant(d, access) for d in queue)
 
 
-def _take_through_setpoint(queue: deque[Datagram]) -> list[Datagram]:
+def _take_through_setpoint(queue: deque[Datagram], access: Access) -> list[Datagram]:
     """Pop datagrams up to and including the first that carries a setpoint."""
     out = []
     while queue:
         datagram = queue.popleft()
         out.append(datagram)
-        if _is_grant(datagram):
+        if _is_grant(datagram, access):
             break
     return out

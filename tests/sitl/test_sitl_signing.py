@@ -5,14 +5,17 @@ from __future__ import annotations
 
 import hashlib
 import time
+from collections import deque
 
 import pytest
 import pytest_asyncio
 from pymavlink.dialects.v20 import common as mavlink
 from sitl_harness import LOOPBACK, Client, Harness, free_port_block, px4_mode_params
 
-from sitl.access import parse_peer
+from sitl.access import Access, parse_peer
+from sitl.endpoint import Datagram
 from sitl.modes import Mode
+from sitl.server import _has_setpoint, _take_through_setpoint
 from sitl.signing import signing_timestamp
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
@@ -185,11 +188,15 @@ async def test_allow_list_refuses_a_strangers_forced_disarm_of_a_flying_quad(har
         evil.command_long(mavlink.MAV_CMD_DO_SET_MODE, *px4_mode_params(4, 6))
         evil.set_param("MPC_LAND_SPEED", 2.0)
         evil.attitude_target((1.0, 0.0, 0.0, 0.0), 0.0)
+        evil.send(mavlink.MAVLink_command_int_message(1, 1, 0, mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+        evil.send(mavlink.MAVLink_set_mode_message(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4 << 16))
+        evil.send(mavlink.MAVLink_mission_count_message(1, 1, 3))
         await h.advance(0.5)
         assert fw.armed and not fw.landed and fw.mode is Mode.AUTO_LOITER and fw.setpoint is None
         assert fw.params["MPC_LAND_SPEED"] == pytest.approx(0.7)
-        assert fw.access.stats.refused == {"COMMAND_LONG": 2, "PARAM_SET": 1, "SET_ATTITUDE_TARGET": 1}
-        assert h.server.refusals()["a"]["not_allowed"] == 4
+        assert fw.access.stats.refused == {"COMMAND_LONG": 2, "PARAM_SET": 1, "SET_ATTITUDE_TARGET": 1,
+                                           "COMMAND_INT": 1, "SET_MODE": 1, "MISSION_COUNT": 1}
+        assert h.server.refusals()["a"]["not_allowed"] == 7
         assert h.vehicle.remote[1] == h.client.port  # the stranger's heartbeat did not divert the telemetry
         evil.pull()
         assert not [m for m in evil.received if m.get_type() in ("COMMAND_ACK", "PARAM_VALUE")]
@@ -203,3 +210,20 @@ async def test_allow_by_system_id_any_component(harness_factory) -> None:
     h = await harness_factory(["quad:a"], allow=(parse_peer("255"),))
     assert await h.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert h.vehicle.firmware.armed
+
+
+def decoded(sysid: int, message: mavlink.MAVLink_message) -> mavlink.MAVLink_message:
+    (msg,) = mavlink.MAVLink(None).parse_buffer(message.pack(mavlink.MAVLink(None, sysid, 1)))
+    return msg
+
+
+async def test_network_lockstep_frames_are_paced_by_allowed_setpoints_only() -> None:
+    access = Access((parse_peer("255"),))
+    setpoint = mavlink.MAVLink_set_attitude_target_message(0, 1, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.5)
+    strangers = Datagram(("127.0.0.1", 1), (decoded(66, setpoint),))
+    ours = Datagram(("127.0.0.1", 2), (decoded(255, setpoint),))
+    assert not _has_setpoint(deque([strangers]), access)  # a stranger's setpoint starts no frame
+    queue = deque([strangers, ours, strangers])
+    assert _has_setpoint(queue, access)
+    assert _take_through_setpoint(queue, access) == [strangers, ours] and list(queue) == [strangers]
+    assert _has_setpoint(deque([strangers]), Access())  # without an allow list anyone paces
