@@ -15,7 +15,7 @@ from sitl_harness import LOOPBACK, Client, Harness, free_port_block, px4_mode_pa
 from sitl.access import Access, parse_peer
 from sitl.endpoint import Datagram
 from sitl.modes import Mode
-from sitl.server import _has_setpoint, _take_through_setpoint
+from sitl.server import Ports, SitlConfig, SitlServer, _has_setpoint, _take_through_setpoint, parse_vehicle_spec
 from sitl.signing import signing_timestamp
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(60)]
@@ -227,3 +227,12 @@ async def test_network_lockstep_frames_are_paced_by_allowed_setpoints_only() -> 
     assert _has_setpoint(queue, access)
     assert _take_through_setpoint(queue, access) == [strangers, ours] and list(queue) == [strangers]
     assert _has_setpoint(deque([strangers]), Access())  # without an allow list anyone paces
+
+
+async def test_the_network_lockstep_keepalive_is_signed() -> None:
+    server = SitlServer([parse_vehicle_spec("quad:a")], SitlConfig(ports=Ports(remote_base=0, local_base=0),
+                                                                   signing_key=KEY))
+    first, second = server.vehicles[0].firmware.keepalive(), server.vehicles[0].firmware.keepalive()
+    messages = verify(first + second, KEY)
+    assert [m.get_type() for m in messages] == ["HEARTBEAT", "SYSTEM_TIME"] * 2
+    assert all(m.get_seq() == 0 for m in messages) and first != second  # fresh signatures, sequence 0
