@@ -5,6 +5,9 @@ lockstep, when it wakes up on readable data), so nothing reaches a vehicle betwe
 datagram is parsed on its own (MAVLink over UDP never spans datagrams): bytes that are not a
 valid packet are counted and dropped.  Replies go to the address of the last datagram that
 carried a valid packet, before that to the default remote (PX4's 14540 + i convention).
+With a signing key only validly signed packets are valid (the others are counted in
+``stats.signing`` by reason); with an allow list only an allowed sender becomes the peer
+(``sitl.signing``, ``sitl.access``, docs/safety.md).
 """
 
 from __future__ import annotations
