@@ -85,6 +85,9 @@ class Connection:
         self._transport: Transport | None = None
         self._handlers: dict[_SubscriptionKey, list[MessageHandler]] = {}
         self._peers_by_system: dict[int, Peer] = {}
+        self._pinned_systems: set[int] = set()  # bound vehicles: replies go to the peer they were bound to
+        self.current_peer: Peer | None = None
+        """The sender address of the message being dispatched (``None`` for streams)."""
         self._tasks: set[asyncio.Task[Any]] = set()
         self._futures: set[asyncio.Future[Any]] = set()
         self._heartbeat_task: asyncio.Task[None] | None = None
@@ -158,8 +161,9 @@ class Connection:
         source = (message.get_srcSystem(), message.get_srcComponent())
         self.stats.rx_messages += 1
         self.stats.component(source).record(message.get_seq())
-        if peer is not None:
+        if peer is not None and source[0] not in self._pinned_systems:
             self._peers_by_system[source[0]] = peer
+        self.current_peer = peer
         if self._recorder is not None:
             self._recorder.record(message.get_msgbuf())
         for key in (source, (source[0], None), (None, None)):
@@ -169,6 +173,14 @@ class Connection:
                 except Exception:
                     self.stats.handler_errors += 1
                     _log.exception("message handler %r failed on %s", handler, message.get_type())
+
+    def pin_peer(self, system_id: int, peer: Peer | None) -> None:
+        """Send to ``system_id`` only at ``peer`` from now on, whoever else claims the id (``None``: unpin)."""
+        if peer is None:
+            self._pinned_systems.discard(system_id)
+            return
+        self._pinned_systems.add(system_id)
+        self._peers_by_system[system_id] = peer
 
     def _handle_transport_lost(self, error: Exception | None) -> None:
         if not self._closed:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 __all__ = ["ComponentStats", "ConnectionStats", "RateWindow", "Source", "VehicleStats"]
@@ -83,6 +84,10 @@ class VehicleStats:
     loss_ratio: float
     rejected_non_finite: int
     link_losses: int
+    rejected: Mapping[str, int] = field(default_factory=dict)
+    """Messages rejected, per reason: ``impostor`` (our ids from another sender), ``identity`` (a
+    HEARTBEAT of another autopilot, type or MAVLink version), ``unconfirmed`` (a state change seen
+    once), and the telemetry gates' ``non_finite``, ``envelope``, ``jump``, ``clock`` (link.gates)."""
 
 
 class RateWindow:

@@ -16,11 +16,14 @@ The handle is built in layers, one module each:
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
 from typing import Any, TypeVar
 
 from .connection import Connection
-from .dialect import mavlink
+from .dialect import MAVLinkMessage, mavlink
+from .errors import LinkError, LinkTimeout
+from .heartbeats import mavlink_version
 from .setpoints import AttitudeStream, PositionStream, SetpointStream, VelocityFrame, VelocityStream
 from .stats import VehicleStats
 from .vehicle_commands import VehicleCommands
@@ -71,16 +74,61 @@ class Vehicle(VehicleCommands):
 async def wait_vehicle(
     connection: Connection, *, timeout: float, system_id: int | None = None, **vehicle_options: Any
 ) -> Vehicle:
-    """Wait for an autopilot HEARTBEAT (from ``system_id`` or anyone) and return a :class:`Vehicle` for its sender.
+    """Bind to the autopilot on ``connection`` (``system_id``'s, or the only one) and return its :class:`Vehicle`.
 
-    ``vehicle_options`` go to the :class:`Vehicle` constructor.
+    The vehicle is the sender of an autopilot HEARTBEAT in MAVLink 2 that is confirmed by a second
+    one from the same ids and the same address with the same autopilot and MAV_TYPE.  The handle is
+    bound to those ids, that address (setpoints and commands go there only; messages claiming the
+    ids from elsewhere are ignored) and that identity (see :mod:`link.heartbeats`).  Raises
+    :class:`LinkError` if a second autopilot -- other ids, or the same ids from another address --
+    is heard before the binding is confirmed (add ``system_id``, or find the impostor), and
+    :class:`LinkTimeout` after ``timeout`` seconds.  ``vehicle_options`` go to the :class:`Vehicle`
+    constructor.
     """
-    heartbeat = await connection.wait_message(
-        "HEARTBEAT",
-        system_id=system_id,
-        predicate=lambda message: message.autopilot != mavlink.MAV_AUTOPILOT_INVALID,
-        timeout=timeout,
-    )
-    vehicle = Vehicle(connection, heartbeat.get_srcSystem(), heartbeat.get_srcComponent(), **vehicle_options)
-    vehicle._handle_message(heartbeat)  # seed with the heartbeat that revealed it
+    binding = _Binding(connection, system_id)
+    with connection.subscribe(binding.on_message, system_id=system_id):
+        try:
+            async with asyncio.timeout(timeout):
+                first, second, peer = await binding.future
+        except TimeoutError:
+            raise LinkTimeout(f"connection {connection.url}", "autopilot HEARTBEAT", timeout) from None
+    vehicle = Vehicle(connection, first.get_srcSystem(), first.get_srcComponent(), peer=peer, **vehicle_options)
+    for heartbeat in (first, second):  # seed with the heartbeats that revealed it
+        vehicle._receive(heartbeat)
     return vehicle
+
+
+_Identity = tuple[int, int, Any, int, int]  # system, component, peer, autopilot, MAV_TYPE
+
+
+class _Binding:
+    """Autopilot HEARTBEATs heard on a connection until one sender is confirmed (or two compete)."""
+
+    def __init__(self, connection: Connection, system_id: int | None) -> None:
+        self._connection = connection
+        self._system_id = system_id
+        self._first: tuple[_Identity, MAVLinkMessage] | None = None
+        self.future: asyncio.Future[tuple[MAVLinkMessage, MAVLinkMessage, Any]] = connection.create_future()
+
+    def on_message(self, message: MAVLinkMessage) -> None:
+        if (self.future.done() or message.get_type() != "HEARTBEAT" or mavlink_version(message) != 2
+                or message.autopilot == mavlink.MAV_AUTOPILOT_INVALID):
+            return
+        peer = self._connection.current_peer
+        identity = (message.get_srcSystem(), message.get_srcComponent(), peer, message.autopilot, message.type)
+        if self._first is None:
+            self._first = identity, message
+        elif identity == self._first[0]:
+            self.future.set_result((self._first[1], message, peer))
+        else:
+            which = "another autopilot" if identity[:2] != self._first[0][:2] else "the same ids from elsewhere"
+            self.future.set_exception(LinkError(
+                f"{self._connection.url}: autopilot HEARTBEATs from {self._describe(self._first[0])} and "
+                f"{self._describe(identity)} ({which}): cannot tell which one to bind"
+                + ("; name the vehicle's system id" if self._system_id is None else "")))
+
+    @staticmethod
+    def _describe(identity: _Identity) -> str:
+        system, component, peer, autopilot, vehicle_type = identity
+        where = f" at {peer[0]}:{peer[1]}" if peer else ""
+        return f"{system}/{component}{where} (autopilot {autopilot}, type {vehicle_type})"

@@ -20,6 +20,8 @@ from .commands import CommandChannel, CommandPolicy
 from .connection import Connection
 from .dialect import LandedState, MAVLinkMessage, mavlink
 from .errors import LinkError, LinkTimeout
+from .gates import REJECTION_REASONS, TelemetryGate, TelemetryLimits
+from .heartbeats import HeartbeatFilter, mavlink_version
 from .stats import ComponentStats, RateWindow, Source, VehicleStats
 from .telemetry import (
     TELEMETRY_DECODERS,
@@ -33,9 +35,9 @@ from .telemetry import (
     PositionNed,
     Sample,
     SysStatus,
-    is_finite,
 )
 from .timesync import ClockSync
+from .transport import Peer
 
 __all__ = ["VehicleState"]
 
@@ -45,6 +47,8 @@ _S = TypeVar("_S", bound=Sample)
 
 _DEFAULT_COMMAND_POLICY = CommandPolicy()
 _RATE_WINDOW_S = 2.0
+_REASONS = ("impostor", "identity", "unconfirmed", *REJECTION_REASONS)
+MessageListener = Callable[[MAVLinkMessage], None]
 
 
 class VehicleState:
@@ -59,6 +63,9 @@ class VehicleState:
         clock: Callable[[], float] = time.monotonic,
         link_timeout_s: float = 1.5,
         command_policy: CommandPolicy = _DEFAULT_COMMAND_POLICY,
+        peer: Peer | None = None,
+        limits: TelemetryLimits | None = None,
+        heartbeat_confirmations: int = 2,
     ) -> None:
         self.connection = connection
         self.system_id = system_id
@@ -71,8 +78,17 @@ class VehicleState:
         self._waiters: list[tuple[Callable[[Self], bool], asyncio.Future[None]]] = []
         self._commands = CommandChannel(connection, self.source, self.name)
         self._clock_sync = ClockSync()
+        self.peer = peer
+        """The sender address the vehicle is bound to (``None``: any; streams have none)."""
+        if peer is not None:
+            connection.pin_peer(system_id, peer)
+        self._gate = TelemetryGate(limits)
+        self._heartbeats = HeartbeatFilter(heartbeat_confirmations)
+        self._listeners: list[MessageListener] = []
         self._rx_messages = 0
-        self._rejected_non_finite = 0
+        self._rejected = dict.fromkeys(_REASONS, 0)
+        self._last_rejected_at: float | None = None
+        self._last_accepted_at: dict[type[Sample], float] = {}
         self._link_losses = 0
         self._last_rx: float | None = None
         self._rx_rate = RateWindow(_RATE_WINDOW_S)
@@ -91,6 +107,7 @@ class VehicleState:
             if not future.done():
                 future.set_exception(LinkError(f"{self.name} was closed"))
         self._subscription.unsubscribe()
+        self._listeners.clear()
         self._watchdog.cancel()
         if self._timesync_task is not None:
             self._timesync_task.cancel()
@@ -171,9 +188,30 @@ class VehicleState:
             last_seen_age_s=None if self._last_rx is None else now - self._last_rx,
             lost_messages=component.lost_messages,
             loss_ratio=component.loss_ratio,
-            rejected_non_finite=self._rejected_non_finite,
+            rejected_non_finite=self._rejected["non_finite"],
             link_losses=self._link_losses,
+            rejected=dict(self._rejected),
         )
+
+    @property
+    def limits(self) -> TelemetryLimits:
+        """The telemetry gates' envelope (see :mod:`link.gates`)."""
+        return self._gate.limits
+
+    def rejecting_for(self, sample_type: type[Sample], now: float) -> float:
+        """How long samples have been rejected with none of ``sample_type`` accepted since (0: not rejecting)."""
+        rejected = self._last_rejected_at
+        accepted = self._last_accepted_at.get(sample_type)
+        if rejected is None or (accepted is not None and accepted >= rejected):
+            return 0.0
+        return now - (accepted if accepted is not None else rejected)
+
+    def listen(self, listener: MessageListener) -> Callable[[], None]:
+        """Call ``listener(message)`` for each message of the vehicle that passed the binding and the gates
+        (telemetry accepted, TIMESYNC replies to our own requests, everything else as it came); returns
+        the function that stops it."""
+        self._listeners.append(listener)
+        return lambda: self._listeners.remove(listener) if listener in self._listeners else None
 
     async def _watch_link(self) -> None:
         poll_s = self.link_timeout_s / 10
@@ -228,39 +266,78 @@ class VehicleState:
     def _now_ns(self) -> int:
         return round(self._clock() * 1e9)
 
-    def _handle_timesync(self, message: MAVLinkMessage) -> None:
+    def _handle_timesync(self, message: MAVLinkMessage) -> bool:
+        """Answer a request, or account for a reply; whether it is a reply to one of our requests."""
         if message.tc1 == 0:  # the vehicle asks for our time
             self.connection.send(mavlink.MAVLink_timesync_message(self._now_ns(), message.ts1), target=self.source)
-        else:
-            self._clock_sync.on_response(message.tc1, message.ts1, self._now_ns())
+            return False
+        return self._clock_sync.on_response(message.tc1, message.ts1, self._now_ns())
 
     # ------------------------------------------------------------ receive
 
     def _handle_message(self, message: MAVLinkMessage) -> None:
+        if self.peer is not None and self.connection.current_peer not in (None, self.peer):
+            self._rejected["impostor"] += 1  # our ids from another sender: never this vehicle
+            return
+        self._receive(message)
+
+    def _receive(self, message: MAVLinkMessage) -> None:
+        """A message known to come from the bound sender."""
         now = self._clock()
         self._rx_messages += 1
         self._last_rx = now
         self._rx_rate.add(now)
+        if self._accepted(message, now):
+            for listener in tuple(self._listeners):
+                listener(message)
+        self._notify()
+
+    def _accepted(self, message: MAVLinkMessage, now: float) -> bool:
         message_type = message.get_type()
         if message_type == "COMMAND_ACK":
             self._commands.handle_ack(message)
-        elif message_type == "TIMESYNC":
-            self._handle_timesync(message)
-        else:
-            decoder = TELEMETRY_DECODERS.get(message_type)
-            if decoder is not None:
-                self._store(decoder(message, now))
-        self._notify()
-
-    def _store(self, sample: Sample | None) -> None:
+            return True
+        if message_type == "TIMESYNC":
+            return self._handle_timesync(message)
+        decoder = TELEMETRY_DECODERS.get(message_type)
+        if decoder is None:
+            stamp = getattr(message, "time_boot_ms", None)
+            return not isinstance(stamp, int) or self._gated(Sample(received_at=now, time_boot_ms=stamp), message_type)
+        sample = decoder(message, now)
         if sample is None:
-            return
-        if not is_finite(sample):
-            self._rejected_non_finite += 1
-            return
+            return False
+        if isinstance(sample, Heartbeat):
+            return self._offer_heartbeat(sample, mavlink_version(message))
+        if not self._gated(sample, message_type):
+            return False
         self._latest[type(sample)] = sample
+        self._last_accepted_at[type(sample)] = now
         if sample.time_boot_ms is not None:
             self._clock_sync.on_timestamp(sample.time_boot_ms / 1000, sample.received_at)
+        return True
+
+    def _gated(self, sample: Sample, kind: str) -> bool:
+        reason = self._gate.check(sample, kind)
+        if reason is not None:
+            self._reject(reason, sample.received_at)
+        return reason is None
+
+    def _offer_heartbeat(self, heartbeat: Heartbeat, version: int) -> bool:
+        reason = self._heartbeats.offer(heartbeat, version)
+        if reason is not None:
+            self._rejected[reason] += 1
+            if reason == "identity":
+                _log.warning("%s: ignored a HEARTBEAT of another identity (autopilot %d, type %d, MAVLink %d)",
+                             self.name, heartbeat.autopilot, heartbeat.vehicle_type, version)
+                return False
+        confirmed = self._heartbeats.confirmed
+        if confirmed is not None:
+            self._latest[Heartbeat] = confirmed
+        return confirmed is heartbeat
+
+    def _reject(self, reason: str, now: float) -> None:
+        self._rejected[reason] += 1
+        self._last_rejected_at = now
 
     def _notify(self: Self) -> None:
         for predicate, future in tuple(self._waiters):

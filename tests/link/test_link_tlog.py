@@ -39,6 +39,7 @@ async def test_tlog_records_both_directions_readable_by_pymavlink(tmp_path: Path
         fake.send(fake.heartbeat_message())
         await vehicle.wait_for(lambda v: v.heartbeat is not None, 5, "HEARTBEAT")
         await vehicle.arm()  # COMMAND_LONG out, COMMAND_ACK + HEARTBEAT in
+        fake.send(fake.heartbeat_message())  # a change of arming state counts once seen twice in a row
         await vehicle.wait_armed(True, 5)
     finally:
         await fake.close()
@@ -51,8 +52,9 @@ async def test_tlog_records_both_directions_readable_by_pymavlink(tmp_path: Path
         ("COMMAND_LONG", 255),
         ("COMMAND_ACK", 1),
         ("HEARTBEAT", 1),
+        ("HEARTBEAT", 1),
     ]
-    assert [stamp for _, _, stamp in records] == pytest.approx([EPOCH_S + i for i in range(4)])
+    assert [stamp for _, _, stamp in records] == pytest.approx([EPOCH_S + i for i in range(5)])
 
 
 def test_record_layout_and_periodic_flush(tmp_path: Path) -> None:
