@@ -13,6 +13,10 @@ reply halfway through the round trip.  An autopilot that stamps replies at the s
 and sends telemetry at the end (the bundled SITL: 2 ms ticks) biases it by half a cycle, which at
 4.5 m/s is 4.5 mm of position -- the whole tracking error budget at the paper's report time.  The
 telemetry bound removes that bias; with symmetric link latency both estimates agree.
+
+Only messages the vehicle handle accepted reach the estimator (``Vehicle.listen``): from its bound
+sender, TIMESYNC replies to our own requests, and stamped telemetry that passed link's gates (a
+``time_boot_ms`` off the vehicle's clock by more than a second is rejected there, link.gates).
 """
 
 from __future__ import annotations
@@ -41,11 +45,10 @@ class ClockOffset:
         self._current, self._previous = _Bounds(), _Bounds()
         self._window_end = now() + WINDOW_S
         self.delay_s: float | None = None  # smoothed age of LOCAL_POSITION_NED at arrival
-        self._subscription = vehicle.connection.subscribe(self._on_message, system_id=vehicle.system_id,
-                                                          component_id=vehicle.component_id)
+        self._stop = vehicle.listen(self._on_message)  # only what passed the binding and the telemetry gates
 
     def close(self) -> None:
-        self._subscription.unsubscribe()
+        self._stop()
 
     @property
     def offset_s(self) -> float | None:

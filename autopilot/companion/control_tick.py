@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import copy
+import logging
 import time
 from typing import TYPE_CHECKING
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from autopilot.control.loop import M_N, predict_measurements
 from autopilot.formation_loop import FormationLoop
+from link import Attitude, LandedState, PositionNed
 
 from .craft import Craft, Status
 from .errors import FlightError
@@ -22,6 +24,11 @@ from .flight_phase import AIRBORNE_PHASES, FINAL_PHASES, FlightPhase, Segment
 from .options import FlyOptions
 from .recorder import FlightRecorder
 from .ticker import Ticker
+
+_log = logging.getLogger(__name__)
+
+REJECTED_LOST_S = 0.3  # a flown vehicle whose position or attitude has been rejected this long is lost
+_NOT_FLYING = (None, LandedState.UNDEFINED, LandedState.ON_GROUND)  # EXTENDED_SYS_STATE agreeing with a disarm
 
 
 class ControlTick:
@@ -92,7 +99,7 @@ class ControlTick:
         """Latest telemetry into ``meas`` with its age at ``t``; a vehicle silent for ``lost_after_s`` is lost."""
         for c in self.crafts:
             if self._measure_one(c, t):
-                self._check_alive(c)
+                self._check_alive(c, t)
 
     def _measure_one(self, craft: Craft, t: float) -> bool:
         """``craft``'s row of ``meas`` and its ages at ``t``; False while it has no telemetry."""
@@ -105,15 +112,32 @@ class ControlTick:
         craft.state.fill(position, attitude, self.meas[craft.index])
         assert craft.clock_offset is not None
         craft.measurement_age_s = max(0.0, t - craft.clock_offset.measured_at(position))
-        craft.silence_s = t - position.received_at
+        craft.silence_s = t - min(position.received_at, attitude.received_at)
         return True
 
-    def _check_alive(self, craft: Craft) -> None:
-        """Lose a flown vehicle silent for too long; ``FlightError`` if one disarmed while flown."""
-        if craft.silence_s > self.options.lost_after_s and craft.status in (Status.CONTROLLED, Status.HOLDING):
+    def _check_alive(self, craft: Craft, t: float) -> None:
+        """Lose a flown vehicle silent (or all its telemetry rejected) for too long; ``FlightError`` if one
+        disarmed while flown (two HEARTBEATs in a row, link.heartbeats, and EXTENDED_SYS_STATE agreeing)."""
+        flown = craft.status in (Status.CONTROLLED, Status.HOLDING)
+        if flown and (craft.silence_s > self.options.lost_after_s or self._rejected_too_long(craft, t)):
             self._lose(craft)
-        elif craft.status is Status.CONTROLLED and self.phase in AIRBORNE_PHASES and craft.link.armed is False:
+        elif craft.status is Status.CONTROLLED and self.phase in AIRBORNE_PHASES and self._disarmed(craft):
             raise FlightError(f"{craft.name} disarmed while flown")
+
+    @staticmethod
+    def _rejected_too_long(craft: Craft, t: float) -> bool:
+        vehicle = craft.link
+        rejecting = max(vehicle.rejecting_for(PositionNed, t), vehicle.rejecting_for(Attitude, t))
+        if rejecting <= REJECTED_LOST_S:
+            return False
+        _log.warning("%s: its telemetry has been rejected for %.2f s (%s)", craft.name, rejecting,
+                     ", ".join(f"{reason} {n}" for reason, n in vehicle.stats.rejected.items() if n))
+        return True
+
+    @staticmethod
+    def _disarmed(craft: Craft) -> bool:
+        vehicle = craft.link
+        return vehicle.armed is False and vehicle.landed_state in _NOT_FLYING
 
     def _predict(self) -> np.ndarray:
         """Each vehicle's measured state carried over its measurement age with the commanded accelerations."""

@@ -34,7 +34,8 @@ class FlightResult:
 
 
 def link_summary(crafts: Iterable[Craft]) -> dict[str, dict]:
-    """Per vehicle: its status, telemetry age and round trip (ms), loss ratio, link losses, messages."""
+    """Per vehicle: its status, telemetry age and round trip (ms), loss ratio, link losses, messages, and the
+    messages its handle rejected per reason (binding, HEARTBEAT identity or confirmation, telemetry gates)."""
     link = {}
     for c in crafts:
         v, stats = c.link, c.link.stats
@@ -46,5 +47,6 @@ def link_summary(crafts: Iterable[Craft]) -> dict[str, dict]:
             "loss_ratio": stats.loss_ratio,
             "link_losses": stats.link_losses,
             "rx_messages": stats.rx_messages,
+            "rejected": {reason: n for reason, n in stats.rejected.items() if n},  # link.gates, link.heartbeats
         }
     return link

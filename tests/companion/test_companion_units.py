@@ -166,30 +166,22 @@ def test_crossing_approach_paths_are_refused() -> None:
         check_separation(tables, ["leader", "f1", "f2"], loop.dt)
 
 
-class _FakeConnection:
-    def __init__(self) -> None:
-        self.handler = None
-
-    def subscribe(self, handler, **_filters):
-        self.handler = handler
-        return self
-
-    def unsubscribe(self) -> None:
-        self.handler = None
-
-
 class _FakeVehicle:
-    system_id, component_id = 1, 1
+    """What ClockOffset uses of a vehicle: ``listen`` (the messages the handle accepted)."""
 
     def __init__(self) -> None:
-        self.connection = _FakeConnection()
+        self.handler = None
+
+    def listen(self, handler):
+        self.handler = handler
+        return lambda: None
 
 
 def test_clock_offset_is_bounded_by_telemetry_and_timesync() -> None:
     now = [100.0]
     vehicle = _FakeVehicle()
     offset = ClockOffset(vehicle, lambda: now[0])  # type: ignore[arg-type]
-    deliver = vehicle.connection.handler
+    deliver = vehicle.handler
     true_offset, latency = 5.0, 0.02  # vehicle clock = ours + 5 s; 20 ms each way
     deliver(mavlink.MAVLink_attitude_message(round((now[0] - latency + true_offset) * 1e3), 0, 0, 0, 0, 0, 0))
     assert offset.offset_s is None  # one bound only
