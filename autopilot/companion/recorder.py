@@ -19,7 +19,7 @@ from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
 from autopilot.control.loop import KIND_QUAD, MET_THRUST_TV, MET_TILT_TV, SP_N, SP_PITCH, SP_ROLL, SP_THRUST
 from autopilot.formation_loop import FormationLoop
 from autopilot.metrics import VehicleTrace
-from link import MAVLinkMessage, Subscription, Vehicle
+from link import MAVLinkMessage, Vehicle
 
 from .measurement import MeasuredState
 
@@ -63,19 +63,18 @@ class FlightRecorder:
         self.t0: float | None = None  # companion time of mission t = 0
         self._positions = [_Samples() for _ in range(n)]
         self._yaws = [_Samples() for _ in range(n)]
-        self._subscriptions: list[Subscription] = []
+        self._subscriptions: list[Callable[[], None]] = []  # what stops each listener
         self._quad_index = {i: int(loop.kidx[i]) for i in range(n) if loop.kind[i] == KIND_QUAD}
 
     def start(self, t0: float, vehicles: list[Vehicle], states: list[MeasuredState]) -> None:
         """Record from now on; ``t0`` is mission t = 0 on the companion clock."""
         self.t0 = t0
         for i, (vehicle, state) in enumerate(zip(vehicles, states, strict=True)):
-            self._subscriptions.append(vehicle.connection.subscribe(
-                self._handler(i, vehicle, state), system_id=vehicle.system_id, component_id=vehicle.component_id))
+            self._subscriptions.append(vehicle.listen(self._handler(i, vehicle, state)))  # what passed link's gates
 
     def stop(self) -> None:
-        for subscription in self._subscriptions:
-            subscription.unsubscribe()
+        for stop_listening in self._subscriptions:
+            stop_listening()
         self._subscriptions.clear()
 
     def _handler(self, i: int, vehicle: Vehicle, state: MeasuredState) -> Callable[[MAVLinkMessage], None]:
