@@ -160,10 +160,10 @@ async def test_a_telemetry_bomb_is_rejected_and_counted_and_f1_keeps_its_slot(tm
         result = await asyncio.wait_for(flight, 60.0)
     assert result.outcome == "completed"
     assert all(c.status is Status.DONE for c in companion.crafts)
-    rejected = result.link["f1"]["rejected"]
-    assert rejected["impostor"] == 13 and rejected["envelope"] == 13
     errors = mission_errors(result)
     assert errors["f1"] < HOVER_ERROR_M, errors
+    rejected = result.link["f1"]["rejected"]
+    assert rejected["impostor"] == 13 and rejected["envelope"] == 13
 
 
 async def test_a_persistent_telemetry_bomb_loses_f1_within_half_a_second_and_the_others_continue(tmp_path) -> None:

@@ -61,7 +61,7 @@ async def test_a_bound_vehicle_ignores_its_ids_from_a_stranger_and_answers_only_
         connection: Connection, spawn_fake: SpawnFake) -> None:
     fake = await spawn_fake(system_id=1)
     vehicle = await wait_vehicle(connection, system_id=1, timeout=5)
-    assert vehicle.peer is not None and vehicle.armed is False
+    assert vehicle.armed is False
     impostor = await spawn_fake(system_id=1, heartbeat_hz=0)
     for _ in range(50):  # armed, in the air, far away: all with the vehicle's ids
         impostor.send(px4_heartbeat(ARMED, 6 << 16))
@@ -70,7 +70,7 @@ async def test_a_bound_vehicle_ignores_its_ids_from_a_stranger_and_answers_only_
     await processed(vehicle, impostor)
     await processed(vehicle, fake)
     assert vehicle.armed is False and vehicle.position_ned is None and vehicle.landed_state is None
-    assert vehicle.stats.rejected["impostor"] == 151  # and its marker
+    assert vehicle.peer is not None and vehicle.stats.rejected["impostor"] == 151  # and its marker
     stream = vehicle.stream_attitude(50)
     stream.update((1.0, 0.0, 0.0, 0.0), 0.5)
     await vehicle.arm()
@@ -111,7 +111,7 @@ async def test_an_arming_change_counts_once_seen_twice_in_a_row(connection: Conn
     fake.send(px4_heartbeat(ARMED))  # one alone, then contradicted: never acted on
     fake.send(fake.heartbeat_message())
     await processed(vehicle, fake)
-    assert vehicle.armed is False and vehicle.stats.rejected["unconfirmed"] == 1
+    assert vehicle.armed is False
     fake.send(px4_heartbeat(ARMED))
     await processed(vehicle, fake)
     assert vehicle.armed is False  # pending
@@ -124,3 +124,4 @@ async def test_an_arming_change_counts_once_seen_twice_in_a_row(connection: Conn
     fake.send(px4_heartbeat(ARMED, 6 << 16))
     await processed(vehicle, fake)
     assert vehicle.mode == "OFFBOARD"
+    assert vehicle.stats.rejected["unconfirmed"] == 1  # the lone ARMED one
