@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.cli import main
 from autopilot.companion.clock_sync import ClockOffset
+from autopilot.companion.control_tick import ControlTick
 from autopilot.companion.flight_modes import flight_modes
 from autopilot.companion.measurement import MeasuredState
 from autopilot.companion.paths import (
@@ -32,7 +34,7 @@ from autopilot.control.rotation import body_rates, euler_rates
 from autopilot.errors import UserError
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import load_mission, parse_mission
-from link import Attitude, Heartbeat, PositionNed, UnsupportedVehicle, do_set_mode_params
+from link import Attitude, Heartbeat, LandedState, PositionNed, UnsupportedVehicle, do_set_mode_params
 
 
 @pytest.mark.parametrize("euler", [(0.0, 0.0, 0.0), (0.3, -0.2, 1.0), (-0.6, 0.5, -2.5)])
@@ -280,3 +282,15 @@ def test_other_autopilots_have_no_setpoint_path() -> None:
 
     with pytest.raises(UnsupportedVehicle):
         setpoint_path("v1", Connected(), True)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(("armed", "landed_state", "disarmed"), [
+    (False, LandedState.ON_GROUND, True),
+    (False, None, True),  # a vehicle without EXTENDED_SYS_STATE: the HEARTBEATs alone
+    (False, LandedState.IN_AIR, False),  # HEARTBEAT and landed state disagree: not acted on
+    (True, LandedState.ON_GROUND, False),
+    (None, LandedState.ON_GROUND, False),
+])
+def test_a_disarm_is_acted_on_only_when_the_landed_state_agrees(armed, landed_state, disarmed) -> None:
+    craft = SimpleNamespace(link=SimpleNamespace(armed=armed, landed_state=landed_state))
+    assert ControlTick._disarmed(craft) is disarmed  # type: ignore[arg-type]
