@@ -42,7 +42,8 @@ async def copter_link() -> AsyncIterator[tuple[Vehicle, FakeArduCopter]]:
     port = autopilot.local_address[1]
     gcs = await open_connection(f"udpout://127.0.0.1:{port}")
     fake = FakeArduCopter(autopilot, guid_options=0)
-    gcs.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    for _ in range(2):  # each answered with one HEARTBEAT; the second confirms the binding
+        gcs.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
     vehicle = await wait_vehicle(gcs, timeout=5.0)
     yield vehicle, fake
     vehicle.close()
