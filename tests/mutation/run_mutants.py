@@ -29,7 +29,7 @@ Before the mutants, the selected mutants' test paths run once on the unmutated c
 baseline): a mutant is only "killed" if those tests pass without it.  The exit status is 0 when
 no selected mutant survived or went stale, 1 otherwise (2 for a failing baseline).
 
-How long it takes (2 cores, shared): the whole list (43 mutants) in 3-4 minutes of wall
+How long it takes (2 cores, shared): the whole list (51 mutants) in 4-5 minutes of wall
 time -- the baseline 30-40 s, then 1.5-12 s per mutant (a mutated control file is recompiled by
 numba inside that time).  Mutants run one after the other, never in parallel.  The default
 per-mutant timeout (300 s) is far above any entry; ``--timeout 120`` is plenty.
@@ -73,6 +73,8 @@ COMPANION = ("tests/companion",)
 COMPANION_UNITS = ("tests/companion/test_companion_units.py",)
 LINK_COMMANDS = ("tests/link/test_link_commands.py", "tests/link/test_link_vehicle.py")
 LINK_ATTITUDE = ("tests/link/test_link_attitude.py",)
+LINK_GATES = ("tests/link/test_link_gates.py",)
+LINK_BINDING = ("tests/link/test_link_binding.py",)
 MODE_REFUSALS = ("tests/companion/test_companion_mode_refusals.py",)
 DELAY_COMPENSATION = ("tests/companion/test_companion_delay_compensation.py",)
 POLICIES = ("tests/companion/test_companion_policies.py",)
@@ -166,6 +168,27 @@ MUTANTS: tuple[Mutant, ...] = (
            "return None if self.offset_s is None else vehicle_time_s + self.offset_s", LINK),
     Mutant("setpoint-finiteness", "link/setpoints.py",
            "if not all(math.isfinite(v) for v in checked):", "if False:", LINK),
+    # link: binding and telemetry gates (docs/safety.md)
+    Mutant("gate-tilt-ignored", "link/gates.py",
+           "if math.cos(sample.roll) * math.cos(sample.pitch) < self._cos_max_tilt:",
+           "if math.cos(sample.roll) * math.cos(sample.pitch) < -2.0:", LINK_GATES),
+    Mutant("gate-jump-no-margin-for-age", "link/gates.py",
+           "allowed = math.hypot(*previous.velocity) * dt + 0.5", "allowed = 0.0 * dt + 0.5", LINK_GATES),
+    Mutant("gate-clock-skew-ignored", "link/gates.py",
+           "abs(lead - self._lead_s) > self.limits.max_clock_skew_s", "abs(lead - self._lead_s) > 1e12", LINK_GATES),
+    Mutant("gate-rebase-never", "link/gates.py",
+           "sample.received_at - self._clock_rejected_since > self.limits.rebase_after_s",
+           "sample.received_at - self._clock_rejected_since > 1e12", LINK_GATES),
+    Mutant("heartbeat-change-at-once", "link/heartbeats.py",
+           "if self._candidate_seen >= self.confirmations:", "if self._candidate_seen >= 1:", LINK_BINDING),
+    Mutant("impostor-accepted", "link/vehicle_state.py",
+           "self.connection.current_peer not in (None, self.peer)", "False", LINK_BINDING),
+    Mutant("binding-any-second-heartbeat", "link/vehicle.py",
+           "elif identity == self._first[0]:", "elif True:", LINK_BINDING),
+    Mutant("rejected-telemetry-never-lost", "autopilot/companion/control_tick.py",
+           "if rejecting <= REJECTED_LOST_S:", "if True:",
+           ("tests/companion/test_companion_spoofing.py::"
+            "test_a_persistent_telemetry_bomb_loses_f1_within_half_a_second_and_the_others_continue",)),
     # --- autopilot/companion (runner.py was split: script.py, ticker.py, control_tick.py, policies.py, ...) ---
     Mutant("engage-refusal-ignored", "autopilot/companion/script.py",
            "await craft.link.set_mode(offboard, check=True)", "await craft.link.set_mode(offboard, check=False)",
