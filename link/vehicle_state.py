@@ -87,7 +87,7 @@ class VehicleState:
         self._listeners: list[MessageListener] = []
         self._rx_messages = 0
         self._rejected = dict.fromkeys(_REASONS, 0)
-        self._last_rejected_at: float | None = None
+        self._last_rejected_at: dict[type[Sample], float] = {}
         self._last_accepted_at: dict[type[Sample], float] = {}
         self._link_losses = 0
         self._last_rx: float | None = None
@@ -199,8 +199,8 @@ class VehicleState:
         return self._gate.limits
 
     def rejecting_for(self, sample_type: type[Sample], now: float) -> float:
-        """How long samples have been rejected with none of ``sample_type`` accepted since (0: not rejecting)."""
-        rejected = self._last_rejected_at
+        """How long ``sample_type`` has been rejected with none accepted since (0: its latest one was accepted)."""
+        rejected = self._last_rejected_at.get(sample_type)
         accepted = self._last_accepted_at.get(sample_type)
         if rejected is None or (accepted is not None and accepted >= rejected):
             return 0.0
@@ -319,7 +319,7 @@ class VehicleState:
     def _gated(self, sample: Sample, kind: str) -> bool:
         reason = self._gate.check(sample, kind)
         if reason is not None:
-            self._reject(reason, sample.received_at)
+            self._reject(reason, sample)
         return reason is None
 
     def _offer_heartbeat(self, heartbeat: Heartbeat, version: int) -> bool:
@@ -335,9 +335,9 @@ class VehicleState:
             self._latest[Heartbeat] = confirmed
         return confirmed is heartbeat
 
-    def _reject(self, reason: str, now: float) -> None:
+    def _reject(self, reason: str, sample: Sample) -> None:
         self._rejected[reason] += 1
-        self._last_rejected_at = now
+        self._last_rejected_at[type(sample)] = sample.received_at
 
     def _notify(self: Self) -> None:
         for predicate, future in tuple(self._waiters):
