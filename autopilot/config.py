@@ -3,7 +3,8 @@
 ``load_dataclass(cls, table, where)`` builds ``cls`` from a TOML table: every key must be a field
 (unknown keys are errors), every required field present, every value of the annotated type (an
 int is accepted for a float; tuples have fixed length), and range constraints given as field
-metadata (``ge``, ``gt``, ``le``, ``lt``, ``choices``) hold.  Errors are ``ConfigError`` with a
+metadata (``ge``, ``gt``, ``le``, ``lt``, ``choices``) hold.  Every number is finite and of
+magnitude at most ``MAX_MAGNITUDE`` (integers: ``MAX_INT``).  Errors are ``ConfigError`` with a
 message ``"<where>.<key>: expected <what>, got <value>"``; the caller prefixes the file name.
 """
 
@@ -16,6 +17,11 @@ import typing
 from typing import Any, get_args, get_origin, get_type_hints
 
 from .errors import UserError
+
+# Every number of a configuration file: finite and at most this large.  No quantity of ours comes
+# near it (positions in m, gains, rates); products of a few such numbers stay far from overflow.
+MAX_MAGNITUDE = 1.0e9
+MAX_INT = 2**53  # integers (seed, counts): exactly representable as a float
 
 
 class ConfigError(UserError):
@@ -71,15 +77,21 @@ def _convert_union(tp: Any, value: Any, where: str) -> Any:
 def _convert_float(tp: Any, value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{where}: expected a number, got {_show(value)}")
+    if isinstance(value, int) and abs(value) > MAX_MAGNITUDE:  # float() of a huge int overflows
+        raise ConfigError(f"{where}: expected a number of magnitude <= {MAX_MAGNITUDE:g}, got {_show(value)}")
     out = float(value)
     if not math.isfinite(out):
         raise ConfigError(f"{where}: expected a finite number, got {_show(value)}")
+    if abs(out) > MAX_MAGNITUDE:
+        raise ConfigError(f"{where}: expected a number of magnitude <= {MAX_MAGNITUDE:g}, got {_show(value)}")
     return out
 
 
 def _convert_int(tp: Any, value: Any, where: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ConfigError(f"{where}: expected an integer, got {_show(value)}")
+    if abs(value) > MAX_INT:
+        raise ConfigError(f"{where}: expected an integer of magnitude <= 2**53, got {_show(value)}")
     return value
 
 

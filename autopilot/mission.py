@@ -18,6 +18,7 @@ from typing import Any, Literal
 
 from sitl.config import DisturbanceConfig, GustConfig, PlantConfig  # noqa: F401 (GustConfig: [disturbance.gust])
 
+from . import mission_limits
 from .config import ConfigError, load_dataclass
 from .control.formation import rigid_slot
 from .control.params import GAIN_SETS, FormationGains, GainSet, QuadParams, ThrustLimits, UgvParams
@@ -105,7 +106,7 @@ class FlyConfig:
 @dataclass(frozen=True)
 class Mission:
     name: str
-    duration_s: float = field(metadata={"gt": 0.0})
+    duration_s: float = field(metadata={"gt": 0.0, "le": mission_limits.MAX_DURATION_S})
     vehicles: tuple[VehicleConfig, ...]
     trajectory: TrajectoryConfig = TrajectoryConfig()
     controller: ControllerConfig = ControllerConfig()
@@ -116,7 +117,7 @@ class Mission:
     limits: ThrustLimits = ThrustLimits()
     ugv: UgvParams = UgvParams()
     report: ReportConfig = ReportConfig()
-    seed: int = 0
+    seed: int = field(default=0, metadata={"ge": 0})
     gains: dict[str, Any] = field(default_factory=dict)  # raw [gains] overrides, checked at load
     inspection: InspectionConfig | None = None  # solar-park inspection (autopilot.inspection)
     fly: FlyConfig = FlyConfig()  # [fly] (autopilot.companion)
@@ -214,6 +215,9 @@ def _validate(m: Mission, where: str) -> None:
     names = [v.name for v in m.vehicles]
     if not m.vehicles:
         raise MissionError(f"{where}: vehicles: expected at least one [[vehicles]] table")
+    if len(m.vehicles) > mission_limits.MAX_VEHICLES:
+        raise MissionError(f"{where}: vehicles: {len(m.vehicles)} vehicles, more than the limit of "
+                           f"{mission_limits.MAX_VEHICLES}")
     for i, v in enumerate(m.vehicles):
         _validate_vehicle(m, i, v, names, where)
     try:
@@ -231,15 +235,25 @@ def _validate(m: Mission, where: str) -> None:
             m.gain_set(gains_name)
         except ConfigError as exc:
             raise MissionError(f"{where}: {exc}") from None
+    try:
+        mission_limits.check_mission(m)
+    except ConfigError as exc:
+        raise MissionError(f"{where}: {exc}") from None
 
 
 def parse_mission(text: str, source: str = "<mission>") -> Mission:
     if not text.strip():
         raise MissionError(f"{source}: the file is empty (expected a mission: name, duration_s, [[vehicles]] ...)")
     try:
+        mission_limits.check_text(text)
         table = tomllib.loads(text)
+        mission_limits.check_table(table)
     except tomllib.TOMLDecodeError as exc:
         raise MissionError(f"{source}: invalid TOML: {exc}") from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise MissionError(f"{source}: nested more than {mission_limits.MAX_DEPTH} tables or arrays deep") from None
+    except ConfigError as exc:
+        raise MissionError(f"{source}: {exc}") from None
     if "source" in table:
         raise MissionError(f"{source}: source: unknown key")
     inspection = table.pop("inspection", None)  # loaded on its own, so its errors name their keys
@@ -276,6 +290,9 @@ def _with_inspection(mission: Mission, table: Any, duration_given: bool) -> Miss
 def load_mission(path: str | Path) -> Mission:
     p = Path(path)
     try:
+        if p.is_file() and p.stat().st_size > mission_limits.MAX_FILE_BYTES:  # before reading it all
+            raise MissionError(f"{p}: the file is {p.stat().st_size} bytes, more than the limit of "
+                               f"{mission_limits.MAX_FILE_BYTES} (1 MiB)")
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise MissionError(f"{p}: no such mission file") from None

@@ -21,18 +21,18 @@ VehicleKind = Literal["quad", "rover"]
 class PlantConfig:
     parametric_uncertainty: bool = True  # the paper's a1..a5 x a_scale, b1..b3 x b_scale (plant only);
     # the rover's inertial terms theta1, theta2 are divided by b_scale likewise
-    a_scale: float = field(default=2.5, metadata={"gt": 0.0})
-    b_scale: float = field(default=1.75, metadata={"gt": 0.0})
+    a_scale: float = field(default=2.5, metadata={"gt": 0.0, "le": 100.0})
+    b_scale: float = field(default=1.75, metadata={"gt": 0.0, "le": 100.0})
     ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
-    ground_down_m: float = 0.0  # NED down of the ground
+    ground_down_m: float = field(default=0.0, metadata={"ge": -1.0e4, "le": 1.0e4})  # NED down of the ground
 
 
 @dataclass(frozen=True)
 class GustConfig:
-    sigma_mps: float = field(default=1.0, metadata={"ge": 0.0})
+    sigma_mps: float = field(default=1.0, metadata={"ge": 0.0, "le": 100.0})
     length_scale_m: float = field(default=50.0, metadata={"gt": 0.0})
     airspeed_mps: float = field(default=5.0, metadata={"gt": 0.0})
-    drag_per_s: float = field(default=0.3, metadata={"ge": 0.0})
+    drag_per_s: float = field(default=0.3, metadata={"ge": 0.0, "le": 100.0})
 
 
 @dataclass(frozen=True)

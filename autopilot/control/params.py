@@ -26,16 +26,19 @@ GRAVITY = 9.81  # m/s^2
 class QuadParams:
     """Airframe of one quadrotor (Table 1) plus the actuator limits the paper leaves out."""
 
-    mass: float = 0.65  # kg, m_Q
-    arm_length: float = 0.23  # m, l
-    rotor_inertia: float = 6.5e-5  # kg m^2, J_r
-    inertia_x: float = 7.5e-3  # kg m^2, I_x
-    inertia_y: float = 7.5e-3  # kg m^2, I_y
-    inertia_z: float = 1.3e-2  # kg m^2, I_z
-    gravity: float = GRAVITY
-    thrust_to_weight: float = 2.0  # total maximum rotor thrust / weight
-    yaw_moment_per_thrust: float = 0.016  # m, rotor drag torque / rotor thrust
-    rotor_thrust_coefficient: float = 3.0e-6  # N/(rad/s)^2, gives rotor speeds for Omega_r
+    mass: float = field(default=0.65, metadata={"gt": 0.0, "le": 1000.0})  # kg, m_Q
+    arm_length: float = field(default=0.23, metadata={"gt": 0.0, "le": 10.0})  # m, l
+    rotor_inertia: float = field(default=6.5e-5, metadata={"ge": 0.0, "le": 10.0})  # kg m^2, J_r
+    inertia_x: float = field(default=7.5e-3, metadata={"gt": 0.0, "le": 1000.0})  # kg m^2, I_x
+    inertia_y: float = field(default=7.5e-3, metadata={"gt": 0.0, "le": 1000.0})  # kg m^2, I_y
+    inertia_z: float = field(default=1.3e-2, metadata={"gt": 0.0, "le": 1000.0})  # kg m^2, I_z
+    gravity: float = field(default=GRAVITY, metadata={"gt": 0.0, "le": 100.0})  # NED: down is +g
+    # total maximum rotor thrust / weight
+    thrust_to_weight: float = field(default=2.0, metadata={"ge": 1.2, "le": 100.0})
+    # m, rotor drag torque / rotor thrust
+    yaw_moment_per_thrust: float = field(default=0.016, metadata={"gt": 0.0, "le": 10.0})
+    # N/(rad/s)^2, gives rotor speeds for Omega_r
+    rotor_thrust_coefficient: float = field(default=3.0e-6, metadata={"gt": 0.0, "le": 1.0})
 
     @property
     def max_total_thrust(self) -> float:
@@ -235,17 +238,18 @@ class PidGains:
     (docs/control.md, "PID baseline").
     """
 
-    xy_p: float = 3.0  # MPC_XY_P, 1/s
-    z_p: float = 1.5  # MPC_Z_P
-    xy_vel_p: float = 12.0  # MPC_XY_VEL_P_ACC, 1/s
-    xy_vel_i: float = 16.0  # MPC_XY_VEL_I_ACC, 1/s^2
-    xy_vel_d: float = 0.2  # MPC_XY_VEL_D_ACC
-    z_vel_p: float = 6.0  # MPC_Z_VEL_P_ACC
-    z_vel_i: float = 3.0  # MPC_Z_VEL_I_ACC
-    z_vel_d: float = 0.0  # MPC_Z_VEL_D_ACC
-    xy_vel_max: float = 12.0  # MPC_XY_VEL_MAX, m/s (correction on top of the feed-forward)
-    z_vel_max: float = 3.0  # MPC_Z_VEL_MAX_UP/DN
-    integrator_limit: float = 8.0  # m/s^2 on the integral terms
+    xy_p: float = field(default=3.0, metadata={"ge": 0.0})  # MPC_XY_P, 1/s
+    z_p: float = field(default=1.5, metadata={"ge": 0.0})  # MPC_Z_P
+    xy_vel_p: float = field(default=12.0, metadata={"ge": 0.0})  # MPC_XY_VEL_P_ACC, 1/s
+    xy_vel_i: float = field(default=16.0, metadata={"ge": 0.0})  # MPC_XY_VEL_I_ACC, 1/s^2
+    xy_vel_d: float = field(default=0.2, metadata={"ge": 0.0})  # MPC_XY_VEL_D_ACC
+    z_vel_p: float = field(default=6.0, metadata={"ge": 0.0})  # MPC_Z_VEL_P_ACC
+    z_vel_i: float = field(default=3.0, metadata={"ge": 0.0})  # MPC_Z_VEL_I_ACC
+    z_vel_d: float = field(default=0.0, metadata={"ge": 0.0})  # MPC_Z_VEL_D_ACC
+    # MPC_XY_VEL_MAX, m/s (correction on top of the feed-forward)
+    xy_vel_max: float = field(default=12.0, metadata={"gt": 0.0})
+    z_vel_max: float = field(default=3.0, metadata={"gt": 0.0})  # MPC_Z_VEL_MAX_UP/DN
+    integrator_limit: float = field(default=8.0, metadata={"ge": 0.0})  # m/s^2 on the integral terms
 
     def pack(self) -> np.ndarray:
         return np.array(
@@ -275,9 +279,9 @@ class ThrustLimits:
 class FormationGains:
     """Formation SMC (55)-(58): tau, eta1, eta2 per channel (longitudinal, lateral, heading)."""
 
-    tau: tuple[float, float, float] = (1.5, 1.5, 0.5)
-    eta1: tuple[float, float, float] = (0.1, 0.1, 0.075)
-    eta2: tuple[float, float, float] = (0.05, 0.05, 0.02)
+    tau: tuple[float, float, float] = field(default=(1.5, 1.5, 0.5), metadata={"gt": 0.0})
+    eta1: tuple[float, float, float] = field(default=(0.1, 0.1, 0.075), metadata={"ge": 0.0})
+    eta2: tuple[float, float, float] = field(default=(0.05, 0.05, 0.02), metadata={"ge": 0.0})
 
     def pack(self) -> np.ndarray:
         return np.array([self.tau, self.eta1, self.eta2], dtype=float)
@@ -290,9 +294,11 @@ class UgvParams:
     theta: tuple[float, float, float, float, float, float] = (
         0.24089, 0.2424, -0.00093603, 0.99629, -0.0037256, 1.0915,
     )
-    point_offset: float = 0.5  # m, "a": the controlled point ahead of the wheel axle (docs/control.md)
-    speed_max: float = 1.0e3  # m/s on the reference input u_r (the paper sets none)
-    yaw_rate_max: float = 1.0e3  # rad/s on omega_r
+    # m, "a": the controlled point ahead of the wheel axle (docs/control.md)
+    point_offset: float = field(default=0.5, metadata={"gt": 0.0, "le": 10.0})
+    # m/s on the reference input u_r (the paper sets none)
+    speed_max: float = field(default=1.0e3, metadata={"gt": 0.0})
+    yaw_rate_max: float = field(default=1.0e3, metadata={"gt": 0.0})  # rad/s on omega_r
 
     def pack(self) -> np.ndarray:
         return np.array([*self.theta, self.point_offset, self.speed_max, self.yaw_rate_max])
@@ -302,14 +308,14 @@ class UgvParams:
 class UgvGains:
     """Kinematic controller (72) and dynamic compensation (74); values are ours (documented)."""
 
-    k_x: float = 2.0
-    k_y: float = 2.0
-    l_x: float = 3.0  # m/s saturation of the kinematic correction
-    l_y: float = 3.0
-    k_u: float = 6.0
-    k_w: float = 6.0
-    l_u: float = 4.0
-    l_w: float = 4.0
+    k_x: float = field(default=2.0, metadata={"ge": 0.0})
+    k_y: float = field(default=2.0, metadata={"ge": 0.0})
+    l_x: float = field(default=3.0, metadata={"gt": 0.0})  # m/s saturation of the kinematic correction
+    l_y: float = field(default=3.0, metadata={"gt": 0.0})
+    k_u: float = field(default=6.0, metadata={"ge": 0.0})
+    k_w: float = field(default=6.0, metadata={"ge": 0.0})
+    l_u: float = field(default=4.0, metadata={"gt": 0.0})
+    l_w: float = field(default=4.0, metadata={"gt": 0.0})
 
     def pack(self) -> np.ndarray:
         return np.array([self.k_x, self.k_y, self.l_x, self.l_y, self.k_u, self.k_w, self.l_u, self.l_w])
