@@ -23,6 +23,7 @@ from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission, start_positions
 from link import CommandPolicy, LandedState, LinkError, UnsupportedVehicle, mavlink, wait_vehicle
 
+from . import start_state
 from .clock import Clock
 from .clock_sync import ClockOffset
 from .craft import Craft, Status
@@ -165,13 +166,13 @@ class FlightScript:
         return None
 
     def _align_origins(self) -> None:
-        """Local origins in the mission frame from HOME_POSITION; the first vehicle is at its start."""
+        """Local origins in the mission frame from HOME_POSITION; the first vehicle is below (or at)
+        its start north and east, at the height it reports (start_state.py): on the ground if landed."""
+        start_state.verify(self.crafts)
         anchor = self.crafts[0]
-        position = anchor.link.position_ned
-        assert position is not None
-        start = np.asarray(start_positions(self.mission)[anchor.name][0])
+        start = start_positions(self.mission)[anchor.name][0]
         homes = {c.name: home for c in self.crafts if (home := c.link.home) is not None}  # all: healthy
-        origins = align_origins(homes, anchor.name, start - np.asarray(position.position))
+        origins = align_origins(homes, anchor.name, start_state.anchor_origin(self.mission, anchor, start))
         for craft in self.crafts:
             craft.state.origin = tuple(origins[craft.name])
 
