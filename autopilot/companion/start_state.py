@@ -59,11 +59,11 @@ def verify(crafts: Sequence[Craft]) -> None:
         raise FlightError("start state: " + "; ".join(reasons))
 
 
-def anchor_origin(mission: Mission, anchor: Craft, start: Sequence[float]) -> np.ndarray:
+def anchor_origin(mission: Mission, anchor: Craft, start: Sequence[float]) -> tuple[float, float, float]:
     """The anchor's local origin in the mission frame: at its start slot north and east, on the
     mission's ground (``plant.ground_down_m``) plus its measured height above it."""
     position = anchor.link.position_ned
     assert position is not None  # healthy: fresh LOCAL_POSITION_NED
     local = np.asarray(position.position, dtype=float)
     down = mission.plant.ground_down_m - height_above_ground(anchor)
-    return np.array([start[0] - local[0], start[1] - local[1], down - local[2]])
+    return float(start[0] - local[0]), float(start[1] - local[1]), float(down - local[2])
