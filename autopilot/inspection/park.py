@@ -9,7 +9,6 @@ the key (or file and feature) and the row.
 from __future__ import annotations
 
 import itertools
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ from shapely.geometry import Polygon
 from shapely.validation import explain_validity
 
 from ..config import ConfigError
+from . import limits
 from .geodesy import LocalFrame
 from .schema import ParkConfig
 
@@ -107,14 +107,8 @@ def _polygon(ne: np.ndarray, holes: list[np.ndarray], where: str) -> Polygon:
 
 
 def _read_geojson(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"inspection.park.geojson: no such file {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"inspection.park.geojson: cannot read {path}: {exc}") from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"inspection.park.geojson: {path}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+    text = limits.read_text(path, "inspection.park.geojson")
+    return limits.load_json(text, f"inspection.park.geojson: {path}")
 
 
 def _feature_rows(feature: Any, frame: LocalFrame, where: str) -> list[tuple[Polygon, str]]:
@@ -141,6 +135,7 @@ def _geojson_rows(path: Path, frame: LocalFrame) -> list[tuple[Polygon, str]]:
     doc = _read_geojson(path)
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection" or not isinstance(doc.get("features"), list):
         raise ConfigError(f"inspection.park.geojson: {path}: expected a GeoJSON FeatureCollection")
+    limits.check_count(len(doc["features"]), limits.MAX_ROWS, f"inspection.park.geojson: {path}", "features")
     rows = []
     for i, feature in enumerate(doc["features"]):
         rows += _feature_rows(feature, frame, f"inspection.park.geojson: {path}: features[{i}]")
@@ -166,6 +161,7 @@ def _mean_direction(angles: list[float]) -> float:
 def _surveyed_rows(cfg: ParkConfig, frame: LocalFrame, mission_dir: Path) -> tuple[list[tuple[Polygon, str]], float]:
     """Rows given as lat/lon polygons or GeoJSON, and the park's azimuth (rows must be parallel)."""
     if cfg.polygons:
+        limits.check_count(len(cfg.polygons), limits.MAX_ROWS, "inspection.park.polygons", "polygons")
         rows = [(_polygon(frame.latlon_to_ne(p.latlon), [], f"inspection.park.polygons[{i}]"),
                  f"inspection.park.polygons[{i}]") for i, p in enumerate(cfg.polygons)]
     else:

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from .limits import MAX_ROWS
+
 LatLon = tuple[float, float]
 NorthEast = tuple[float, float]
 
@@ -34,7 +36,7 @@ class PanelPolygon:
 class ParkConfig:
     """Panel rows: parametric (``rows`` and the ``row_*`` keys), ``polygons`` or a ``geojson`` file."""
 
-    rows: int | None = field(default=None, metadata={"ge": 1})
+    rows: int | None = field(default=None, metadata={"ge": 1, "le": MAX_ROWS})
     row_length_m: float | None = field(default=None, metadata={"gt": 0.0})
     row_pitch_m: float | None = field(default=None, metadata={"gt": 0.0})  # centreline to centreline
     panel_width_m: float | None = field(default=None, metadata={"gt": 0.0})  # along the tilted panel

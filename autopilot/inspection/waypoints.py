@@ -9,14 +9,14 @@ key, the file and the item or line.
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import ConfigError
+from ..config import MAX_MAGNITUDE, ConfigError
+from . import limits
 from .geodesy import LocalFrame
 
 MAV_CMD_NAV_WAYPOINT = 16
@@ -80,16 +80,14 @@ def _amsl(frame, lat: float, lon: float, alt: float, home_alt: float, where: str
 
 
 def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{where}: expected a finite number, got {value!r}")
+    if (isinstance(value, bool) or not isinstance(value, (int, float)) or abs(value) > MAX_MAGNITUDE
+            or not math.isfinite(value)):
+        raise ConfigError(f"{where}: expected a finite number of magnitude <= {MAX_MAGNITUDE:g}, got {value!r:.60}")
     return float(value)
 
 
 def _read_plan(text: str, where: str) -> list[tuple[float, float, float]]:
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{where}: invalid JSON at line {exc.lineno}: {exc.msg}") from None
+    doc = limits.load_json(text, where)
     if not isinstance(doc, dict) or doc.get("fileType") != "Plan" or not isinstance(doc.get("mission"), dict):
         raise ConfigError(f"{where}: not a QGroundControl plan (expected fileType \"Plan\" and a mission)")
     mission = doc["mission"]
@@ -100,6 +98,7 @@ def _read_plan(text: str, where: str) -> list[tuple[float, float, float]]:
     items = mission.get("items")
     if not isinstance(items, list):
         raise ConfigError(f"{where}: mission.items: expected a list")
+    limits.check_count(len(items), limits.MAX_PLAN_ITEMS, f"{where}: mission.items", "items")
     points = []
     for i, item in enumerate(items):
         point = _plan_item(item, f"{where}: mission.items[{i}]", home_alt)
@@ -125,6 +124,7 @@ def _plan_item(item: Any, key: str, home_alt: float) -> tuple[float, float, floa
 
 def _read_wpl(text: str, where: str) -> list[tuple[float, float, float]]:
     lines = text.splitlines()
+    limits.check_count(len(lines) - 1, limits.MAX_PLAN_ITEMS, where, "rows")
     rows = []
     for n, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -137,6 +137,9 @@ def _read_wpl(text: str, where: str) -> list[tuple[float, float, float]]:
             values = [float(f) for f in fields]
         except ValueError:
             raise ConfigError(f"{where}:{n}: expected numbers, got {line.strip()!r}") from None
+        if not all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in values):
+            raise ConfigError(f"{where}:{n}: expected finite numbers of magnitude <= {MAX_MAGNITUDE:g}, "
+                              f"got {line.strip()[:60]!r}")
         rows.append((n, values))
     if not rows:
         raise ConfigError(f"{where}: no waypoints after the {WPL_HEADER} header")
@@ -150,12 +153,7 @@ def _read_wpl(text: str, where: str) -> list[tuple[float, float, float]]:
 
 def read_waypoint_file(path: Path, frame: LocalFrame, key: str) -> np.ndarray:
     """NED (n, 3) waypoints of a ``.plan`` or WPL 110 file; errors start with ``key``."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{key}: no such file {path}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{key}: cannot read {path}: {exc}") from None
+    text = limits.read_text(path, key)
     where = f"{key}: {path}"
     if text.lstrip().startswith(WPL_HEADER):
         points = _read_wpl(text.lstrip(), where)
@@ -163,6 +161,7 @@ def read_waypoint_file(path: Path, frame: LocalFrame, key: str) -> np.ndarray:
         points = _read_plan(text, where)
     else:
         raise ConfigError(f"{where}: expected a QGroundControl .plan (JSON) or a '{WPL_HEADER}' waypoint file")
+    limits.check_count(len(points), limits.MAX_WAYPOINTS, where, "waypoints")
     if len(points) < 2:
         raise ConfigError(f"{where}: expected at least 2 waypoints (MAV_CMD_NAV_WAYPOINT), got {len(points)}")
     p = np.array(points)
