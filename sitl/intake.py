@@ -4,13 +4,15 @@
 vehicle, decodes them for the vehicle's kind (``sitl.setpoints``), keeps the latest usable one and
 times the stream: OFFBOARD may engage only after setpoints have streamed for
 ``OFFBOARD_STREAM_MIN_S`` with no gap over ``OFFBOARD_STREAM_MAX_GAP_S`` (``ready``), and the
-supervisor's offboard-loss failsafe reads ``last_setpoint_us``.
+supervisor's offboard-loss failsafe reads ``last_setpoint_us``.  Every decoded setpoint passes
+PX4's saturations first (``sitl.limits``: clamped, or rejected and counted in ``limits.stats``).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from .limits import SetpointLimits
 from .setpoints import (
     AttitudeSetpoint,
     BodyRateSetpoint,
@@ -37,6 +39,7 @@ class SetpointIntake:
         self.setpoint: Setpoint | None = None
         self.stream_start_us: int | None = None
         self.last_setpoint_us: int | None = None
+        self.limits = SetpointLimits(firmware.params)
 
     @property
     def ready(self) -> bool:
@@ -48,6 +51,8 @@ class SetpointIntake:
 
     def accept(self, setpoint: Setpoint | None) -> None:
         """Keep ``setpoint`` and time the stream; None (unusable) is only counted."""
+        if setpoint is not None:
+            setpoint = self.limits.apply(setpoint, self._fw.home, self._fw.model.position_ned)
         if setpoint is None:
             self._fw.stats.bad_setpoints += 1
             return

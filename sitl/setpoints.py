@@ -119,8 +119,7 @@ def attitude_target(msg: Any, previous_thrust: float) -> AttitudeSetpoint | Body
     rate_x, rate_y, rate_z = (0.0 if math.isnan(r) else r for r in rates)
     thrust = previous_thrust if mask & mavlink.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE else float(msg.thrust)
     if not math.isfinite(thrust):
-        return None
-    thrust = min(max(thrust, 0.0), 1.0)
+        return None  # outside [0, 1]: rejected by sitl.limits
     if mask & mavlink.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
         if all(math.isnan(r) for r in rates):
             return None

@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from .geofence import Geofence
 from .modes import Mode
 from .vehicle_model import QuadModel
 
@@ -48,6 +49,7 @@ class Supervisor:
         self._landed_at_us = 0
         self._last_gcs_heartbeat_us: int | None = None
         self._datalink_lost = False
+        self.geofence = Geofence(firmware)
 
     def on_arm(self) -> None:
         """The vehicle has just armed: the preflight auto-disarm timer starts now."""
@@ -62,7 +64,8 @@ class Supervisor:
     # --- failsafes -------------------------------------------------------------------------------
 
     def check(self) -> None:
-        """Offboard loss, data-link loss and auto-disarm, at the start of a tick."""
+        """Geofence, offboard loss, data-link loss and auto-disarm, at the start of a tick."""
+        self.geofence.check()
         fw = self._fw
         now = fw.clock.now_us
         p = fw.params
