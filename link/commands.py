@@ -4,7 +4,8 @@ A command is sent and its COMMAND_ACK awaited; without an answer within the
 timeout it is retransmitted (COMMAND_LONG with ``confirmation`` incremented)
 up to ``retries`` times.  MAV_RESULT_IN_PROGRESS means the vehicle is working
 on it: no retransmission, the wait for the final ACK is extended by
-``in_progress_timeout`` after each progress report.
+``in_progress_timeout`` after each progress report.  Timeouts run on the
+channel's :class:`~link.clock.LinkClock` (wall time by default).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import collections
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from .clock import LinkClock, WallClock, within
 from .connection import Connection
 from .dialect import MAVLinkMessage, MavResult
 from .errors import CommandTimeout
@@ -69,8 +71,9 @@ class CommandChannel:
     queue), since ACKs only identify the command id.
     """
 
-    def __init__(self, connection: Connection, target: Source, subject: str) -> None:
+    def __init__(self, connection: Connection, target: Source, subject: str, clock: LinkClock | None = None) -> None:
         self._connection = connection
+        self._clock = clock or WallClock()
         self._target = target
         self._subject = subject
         self._mailboxes: dict[int, _AckMailbox] = {}
@@ -109,18 +112,18 @@ class CommandChannel:
         mailbox: _AckMailbox,
         on_progress: ProgressHandler | None,
     ) -> MavResult:
-        loop = asyncio.get_running_loop()
-        started = loop.time()
+        clock = self._clock
+        started = clock.now()
         attempt = 0
         in_progress = False
         self._connection.send(build(attempt), target=self._target)
         while True:
             try:
-                async with asyncio.timeout(policy.in_progress_timeout_s if in_progress else policy.timeout_s):
-                    ack = await mailbox.get()
+                timeout = policy.in_progress_timeout_s if in_progress else policy.timeout_s
+                ack = await within(clock, mailbox.get(), timeout)
             except TimeoutError:
                 if in_progress or attempt >= policy.retries:
-                    raise CommandTimeout(self._subject, command, attempt + 1, loop.time() - started) from None
+                    raise CommandTimeout(self._subject, command, attempt + 1, clock.now() - started) from None
                 attempt += 1
                 self._connection.send(build(attempt), target=self._target)
                 continue

@@ -17,6 +17,7 @@ import math
 from collections.abc import Callable, Iterable
 from enum import IntEnum
 
+from .clock import FunctionClock, LinkClock, WallClock
 from .connection import Connection
 from .dialect import MAVLinkMessage, Quaternion, Vector3, mavlink
 from .stats import Source
@@ -82,7 +83,8 @@ def _unit_quaternion(q: Quaternion) -> Quaternion:
 class SetpointStream:
     """Base of the setpoint streams; create them with ``Vehicle.stream_*``."""
 
-    def __init__(self, connection: Connection, target: Source, rate_hz: float, clock: Callable[[], float]) -> None:
+    def __init__(self, connection: Connection, target: Source, rate_hz: float,
+                 clock: LinkClock | Callable[[], float]) -> None:
         if not rate_hz > 0:
             raise ValueError(f"setpoint rate must be positive, got {rate_hz}")
         self.rate_hz = rate_hz
@@ -90,7 +92,11 @@ class SetpointStream:
         """Setpoints that left the transport."""
         self._connection = connection
         self._target = target
-        self._clock = clock
+        # time_boot_ms comes from ``clock``; re-sends are scheduled on it if it is a LinkClock with its own
+        # sleep, else on wall time
+        own_timer = isinstance(clock, LinkClock) and not isinstance(clock, FunctionClock)
+        self._timer: LinkClock = clock if own_timer and isinstance(clock, LinkClock) else WallClock()
+        self._clock: Callable[[], float] = clock.now if isinstance(clock, LinkClock) else clock
         self._period_s = 1.0 / rate_hz
         self._message_at: _MessageAt | None = None
         self._has_setpoint = asyncio.Event()
@@ -108,7 +114,7 @@ class SetpointStream:
         if self._message_at is None:
             raise RuntimeError("no setpoint to send yet: call update() first")
         self._transmit(self._message_at)
-        self._next_due = asyncio.get_running_loop().time() + self._period_s
+        self._next_due = self._timer.now() + self._period_s
 
     def stop(self) -> None:
         """Stop re-sending (idempotent); the stream cannot be restarted."""
@@ -130,19 +136,19 @@ class SetpointStream:
             self.sent_count += 1
 
     async def _run(self) -> None:
-        loop = asyncio.get_running_loop()
+        timer = self._timer
         await self._has_setpoint.wait()
-        self._next_due = max(self._next_due, loop.time())
+        self._next_due = max(self._next_due, timer.now())
         while True:
-            delay = self._next_due - loop.time()
+            delay = self._next_due - timer.now()
             if delay > 0:
-                await asyncio.sleep(delay)
+                await timer.sleep(delay)
                 continue
             assert self._message_at is not None
             self._transmit(self._message_at)
             self._next_due += self._period_s
-            if self._next_due < loop.time():  # fell behind (event loop stall): do not burst to catch up
-                self._next_due = loop.time() + self._period_s
+            if self._next_due < timer.now():  # fell behind (event loop stall): do not burst to catch up
+                self._next_due = timer.now() + self._period_s
 
 
 class AttitudeStream(SetpointStream):
@@ -168,7 +174,7 @@ class _LocalNedStream(SetpointStream):
     """SET_POSITION_TARGET_LOCAL_NED stream in a fixed frame."""
 
     def __init__(
-        self, connection: Connection, target: Source, rate_hz: float, clock: Callable[[], float], frame: int
+        self, connection: Connection, target: Source, rate_hz: float, clock: LinkClock | Callable[[], float], frame: int
     ) -> None:
         super().__init__(connection, target, rate_hz, clock)
         self.frame = frame

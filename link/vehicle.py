@@ -35,7 +35,9 @@ class Vehicle(VehicleCommands):
     """One remote vehicle on a :class:`~link.connection.Connection`.
 
     ``clock`` (seconds, default ``time.monotonic``) stamps received samples,
-    drives link-loss detection and fills ``time_boot_ms`` of setpoints.  The
+    drives link-loss detection and fills ``time_boot_ms`` of setpoints; a
+    :class:`~link.clock.LinkClock` (``now()``, ``sleep()``) also runs every
+    timer of the handle (command retries, TIMESYNC, setpoint re-sends, waits).  The
     link is considered lost after ``link_timeout_s`` without any message.
     """
 
@@ -51,16 +53,16 @@ class Vehicle(VehicleCommands):
 
     def stream_attitude(self, rate_hz: float) -> AttitudeStream:
         """SET_ATTITUDE_TARGET stream (see :class:`~link.setpoints.AttitudeStream`)."""
-        return self._add_stream(AttitudeStream(self.connection, self.source, rate_hz, self._clock))
+        return self._add_stream(AttitudeStream(self.connection, self.source, rate_hz, self._link_clock))
 
     def stream_velocity(self, rate_hz: float, frame: VelocityFrame = VelocityFrame.LOCAL_NED) -> VelocityStream:
         """SET_POSITION_TARGET_LOCAL_NED velocity stream in ``frame``."""
-        return self._add_stream(VelocityStream(self.connection, self.source, rate_hz, self._clock, frame))
+        return self._add_stream(VelocityStream(self.connection, self.source, rate_hz, self._link_clock, frame))
 
     def stream_position(self, rate_hz: float) -> PositionStream:
         """SET_POSITION_TARGET_LOCAL_NED position stream (LOCAL_NED)."""
         return self._add_stream(
-            PositionStream(self.connection, self.source, rate_hz, self._clock, mavlink.MAV_FRAME_LOCAL_NED)
+            PositionStream(self.connection, self.source, rate_hz, self._link_clock, mavlink.MAV_FRAME_LOCAL_NED)
         )
 
     def _add_stream(self, stream: _Stream) -> _Stream:

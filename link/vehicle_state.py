@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable
 from typing import Self, TypeVar
 
+from .clock import LinkClock, as_link_clock, within
 from .commands import CommandChannel, CommandPolicy
 from .connection import Connection
 from .dialect import LandedState, MAVLinkMessage, mavlink
@@ -56,7 +57,7 @@ class VehicleState:
         system_id: int = 1,
         component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1,
         *,
-        clock: Callable[[], float] = time.monotonic,
+        clock: LinkClock | Callable[[], float] = time.monotonic,
         link_timeout_s: float = 1.5,
         command_policy: CommandPolicy = _DEFAULT_COMMAND_POLICY,
     ) -> None:
@@ -66,10 +67,11 @@ class VehicleState:
         self.name = f"vehicle {system_id}/{component_id}"
         self.link_timeout_s = link_timeout_s
         self.command_policy = command_policy
-        self._clock = clock
+        self._link_clock = as_link_clock(clock)  # every timer of the handle runs on it (link.clock)
+        self._clock = self._link_clock.now
         self._latest: dict[type[Sample], Sample] = {}
         self._waiters: list[tuple[Callable[[Self], bool], asyncio.Future[None]]] = []
-        self._commands = CommandChannel(connection, self.source, self.name)
+        self._commands = CommandChannel(connection, self.source, self.name, self._link_clock)
         self._clock_sync = ClockSync()
         self._rx_messages = 0
         self._rejected_non_finite = 0
@@ -179,7 +181,7 @@ class VehicleState:
         poll_s = self.link_timeout_s / 10
         link_was_ok = self.link_ok
         while True:
-            await asyncio.sleep(poll_s)
+            await self._link_clock.sleep(poll_s)
             link_ok = self.link_ok
             if link_ok != link_was_ok:
                 link_was_ok = link_ok
@@ -204,7 +206,7 @@ class VehicleState:
             ts1 = self._now_ns()
             self._clock_sync.request_sent(ts1)
             self.connection.send(mavlink.MAVLink_timesync_message(0, ts1), target=self.source)
-            await asyncio.sleep(period_s)
+            await self._link_clock.sleep(period_s)
 
     @property
     def clock_offset_s(self) -> float | None:
@@ -285,8 +287,7 @@ class VehicleState:
         waiter = (predicate, self.connection.create_future())
         self._waiters.append(waiter)
         try:
-            async with asyncio.timeout(timeout):
-                await waiter[1]
+            await within(self._link_clock, waiter[1], timeout)
         except TimeoutError:
             assert timeout is not None
             raise LinkTimeout(self.name, description, timeout) from None

@@ -19,6 +19,8 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import heapq
+import itertools
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,9 +43,10 @@ from .targets import LOOPBACK, free_port_block
 from .vehicle_params import decode_param, encode_param
 
 PORT_ATTEMPTS = 20
-# link's command timeouts are wall time; in lockstep the simulation runs several times faster, so an
-# ACK lost to --link-loss must be re-asked sooner (PX4 disarms 10 s after arming without a takeoff).
+# In lockstep an ACK lost to --link-loss is re-asked soon (simulation time; PX4 disarms 10 s after
+# arming without a takeoff); the timeout grows with the link's round trip.
 LOCKSTEP_COMMAND_POLICY = CommandPolicy(timeout_s=0.1, retries=10)
+TIMER_YIELDS = 8  # event-loop turns after waking link timers, so what they send goes out before the next tick
 
 
 class LockstepClock:
@@ -51,7 +54,10 @@ class LockstepClock:
 
     After each tick it yields to the event loop until every datagram the vehicles sent in that
     tick has been read (an asyncio datagram transport reads at least one datagram per ready socket
-    per loop iteration), so telemetry is stamped with the tick it was sent in.
+    per loop iteration), so telemetry is stamped with the tick it was sent in.  Then it wakes the
+    link timers (``sleep``: command retries, TIMESYNC, setpoint re-sends) that are due, in deadline
+    order, and lets them run before the next tick: everything the companion sends is then a
+    function of simulation time, and a run with link faults repeats bit for bit.
     """
 
     unix_epoch_s = LOCKSTEP_UNIX_EPOCH_US * 1e-6
@@ -59,9 +65,27 @@ class LockstepClock:
     def __init__(self, server: SitlServer) -> None:
         self._server = server
         self._half_tick = 0.5 * server.clock.tick_s
+        self._timers: list[tuple[float, int, asyncio.Future[None]]] = []
+        self._order = itertools.count()
 
     def now(self) -> float:
         return self._server.now_s
+
+    async def sleep(self, seconds: float) -> None:
+        """Wait until simulation time is ``seconds`` later (woken by ``sleep_until``; never steps)."""
+        future = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._timers, (self.now() + seconds, next(self._order), future))
+        await future
+
+    def _wake_due(self) -> bool:
+        woke = False
+        limit = self.now() + self._half_tick
+        while self._timers and self._timers[0][0] <= limit:
+            _, _, future = heapq.heappop(self._timers)
+            if not future.done():
+                future.set_result(None)
+                woke = True
+        return woke
 
     async def sleep_until(self, t: float) -> None:
         server = self._server
@@ -71,6 +95,9 @@ class LockstepClock:
             pending = max(v.endpoint.stats.tx_datagrams - n for v, n in zip(server.vehicles, sent, strict=True))
             for _ in range(pending + 1):
                 await asyncio.sleep(0)
+            if self._wake_due():
+                for _ in range(TIMER_YIELDS):
+                    await asyncio.sleep(0)
 
 
 class SimulationClock:
@@ -92,6 +119,9 @@ class SimulationClock:
     def now(self) -> float:
         return self._server.now_s
 
+    async def sleep(self, seconds: float) -> None:
+        await self.sleep_until(self.now() + seconds)
+
     async def sleep_until(self, t: float) -> None:
         remaining = (t - self._server.now_s) / self._speedup
         if remaining > self._spin_s:
@@ -108,11 +138,12 @@ class BundledVehicles:
     targets: list[Target]
     origins: dict[str, tuple[float, float, float]]
     disturbance: Disturbance | None
+    command_policy: CommandPolicy = LOCKSTEP_COMMAND_POLICY  # in lockstep
 
     def companion(self, mission: Mission, options: FlyOptions) -> Companion:
         """The companion that flies ``mission`` with these vehicles (in lockstep: quick command retries)."""
         if self.lockstep:
-            options = dataclasses.replace(options, command_policy=LOCKSTEP_COMMAND_POLICY)
+            options = dataclasses.replace(options, command_policy=self.command_policy)
         return Companion(mission, self.targets, self.clock, options, origins=self.origins, rover_point_reported=True,
                          on_mission_start=self.start_disturbance, disturbance=self.disturbance)
 
@@ -150,17 +181,23 @@ def sitl_tick_s(rate_hz: float) -> float:
 @contextlib.asynccontextmanager
 async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: float, out_dir: Path,
                            lockstep: bool = False, speedup: float = 1.0, latency_s: float = 0.0,
-                           loss: float = 0.0) -> AsyncIterator[BundledVehicles]:
-    """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``)."""
+                           loss: float = 0.0, jitter_s: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
+                           seed: int | None = None) -> AsyncIterator[BundledVehicles]:
+    """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``).
+
+    The link faults (``sitl.faults``, both directions) draw from ``seed`` (None: the mission's).
+    """
     specs = vehicle_specs(mission)
-    faults = LinkFaults.both(Faults(loss=loss, latency_s=latency_s))
+    faults = LinkFaults.both(Faults(loss=loss, latency_s=latency_s, jitter_s=jitter_s, duplicate=duplicate,
+                                    reorder=reorder))
+    overrides = {} if seed is None else {"seed": seed}
     disturbance = dataclasses.replace(mission.disturbance, paper=False)  # switched on at mission t = 0
     for attempt in range(PORT_ATTEMPTS):
         base = free_port_block(len(specs))
         config = sitl_config(
             mission, clock=Lockstep() if lockstep else RealTime(speedup), faults=faults, disturbance=disturbance,
             gains=mission.gain_set(mission.resolve_gains("fly", gains)), tick_s=sitl_tick_s(rate_hz),
-            ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK))
+            ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK), **overrides)
         server = SitlServer(specs, config)
         clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)
         async with contextlib.AsyncExitStack() as stack:
@@ -179,6 +216,8 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
                          for s, c, v in zip(specs, connections, server.vehicles, strict=True)],
                 origins={s.name: (s.start_ned_m[0], s.start_ned_m[1], mission.plant.ground_down_m) for s in specs},
                 disturbance=_paper_disturbance(mission.disturbance),
+                command_policy=dataclasses.replace(  # an ACK cannot come back sooner than a round trip
+                    LOCKSTEP_COMMAND_POLICY, timeout_s=LOCKSTEP_COMMAND_POLICY.timeout_s + 2 * (latency_s + jitter_s)),
             )
             return
 

@@ -2,9 +2,10 @@
 
 Without any vehicle URL (``--connect`` or the mission's ``url`` keys) the bundled SITL vehicles are
 started in this process on loopback and flown (``--speedup``, ``--lockstep``, ``--link-latency-ms``,
-``--link-loss`` configure them); with URLs the companion connects to real autopilots.  While
-flying, a live view (on a terminal); at the end the Table-4 table, ``DIR/metrics.json`` (the keys
-of `formation simulate`, plus the link and loop figures), plots and one .tlog per connection.
+``--link-loss``, ``--link-jitter-ms``, ``--link-duplicate``, ``--link-reorder``, ``--seed``
+configure them); with URLs the companion connects to real autopilots.  While flying, a live view
+(on a terminal); at the end the Table-4 table, ``DIR/metrics.json`` (the keys of `formation
+simulate`, plus the link and loop figures), plots and one .tlog per connection.
 Exit status: 0 completed, 1 the mission ended early or could not be flown, 2 a user error.
 """
 
@@ -58,6 +59,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="bundled SITL: one-way latency of every link, both directions")
     p.add_argument("--link-loss", type=float, default=0.0, metavar="P",
                    help="bundled SITL: datagram loss probability, both directions")
+    p.add_argument("--link-jitter-ms", type=float, default=0.0, metavar="MS",
+                   help="bundled SITL: uniform extra latency in [0, MS], both directions")
+    p.add_argument("--link-duplicate", type=float, default=0.0, metavar="P",
+                   help="bundled SITL: datagram duplication probability, both directions")
+    p.add_argument("--link-reorder", type=float, default=0.0, metavar="P",
+                   help="bundled SITL: probability a datagram is overtaken by the next, both directions")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="bundled SITL: seed of the link faults' random draws (default: the mission's seed)")
     p.add_argument("--no-delay-compensation", action="store_true",
                    help="use telemetry as it arrives (no prediction over its age)")
     p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
@@ -70,6 +79,10 @@ class BundledSettings:
     speedup: float
     latency_s: float
     loss: float
+    jitter_s: float = 0.0
+    duplicate: float = 0.0
+    reorder: float = 0.0
+    seed: int | None = None  # of the link faults (None: the mission's)
 
     @property
     def label(self) -> str:
@@ -92,15 +105,24 @@ def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
 def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:
     if not 0.0 < args.speedup <= MAX_SPEEDUP:
         raise UserError(f"--speedup: expected a factor in (0, {MAX_SPEEDUP:g}], got {args.speedup:g}")
-    if not 0.0 <= args.link_latency_ms <= 1000.0:
-        raise UserError(f"--link-latency-ms: expected 0..1000 ms, got {args.link_latency_ms:g}")
-    if not 0.0 <= args.link_loss < 1.0:
-        raise UserError(f"--link-loss: expected a probability in [0, 1), got {args.link_loss:g}")
-    bundled = BundledSettings(args.lockstep, args.speedup, args.link_latency_ms / 1000.0, args.link_loss)
+    for flag, ms in (("--link-latency-ms", args.link_latency_ms), ("--link-jitter-ms", args.link_jitter_ms)):
+        if not 0.0 <= ms <= 1000.0:
+            raise UserError(f"{flag}: expected 0..1000 ms, got {ms:g}")
+    for flag, p, high in (("--link-loss", args.link_loss, "1)"), ("--link-duplicate", args.link_duplicate, "1]"),
+                          ("--link-reorder", args.link_reorder, "1]")):
+        if not (0.0 <= p < 1.0 if high == "1)" else 0.0 <= p <= 1.0):
+            raise UserError(f"{flag}: expected a probability in [0, {high}, got {p:g}")
+    bundled = BundledSettings(args.lockstep, args.speedup, args.link_latency_ms / 1000.0, args.link_loss,
+                              jitter_s=args.link_jitter_ms / 1000.0, duplicate=args.link_duplicate,
+                              reorder=args.link_reorder, seed=args.seed)
     if endpoints:
         given = [flag for flag, on in (("--lockstep", args.lockstep), ("--speedup", args.speedup != 1.0),
                                        ("--link-latency-ms", args.link_latency_ms > 0.0),
-                                       ("--link-loss", args.link_loss > 0.0)) if on]
+                                       ("--link-loss", args.link_loss > 0.0),
+                                       ("--link-jitter-ms", args.link_jitter_ms > 0.0),
+                                       ("--link-duplicate", args.link_duplicate > 0.0),
+                                       ("--link-reorder", args.link_reorder > 0.0),
+                                       ("--seed", args.seed is not None)) if on]
         if given:
             raise UserError(f"{given[0]}: only for the bundled SITL (not with vehicle URLs)")
         return None
@@ -166,7 +188,8 @@ async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, 
 
     async with bundled_vehicles(mission, gains=options.gains, rate_hz=options.rate_hz, out_dir=out,
                                 lockstep=bundled.lockstep, speedup=bundled.speedup, latency_s=bundled.latency_s,
-                                loss=bundled.loss) as sitl:
+                                loss=bundled.loss, jitter_s=bundled.jitter_s, duplicate=bundled.duplicate,
+                                reorder=bundled.reorder, seed=bundled.seed) as sitl:
         yield sitl.companion(mission, options)
 
 

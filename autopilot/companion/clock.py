@@ -1,9 +1,10 @@
 """The companion's time: one clock object the loop schedules on and stamps telemetry with.
 
 ``Clock.now()`` is seconds since the clock started; ``await clock.sleep_until(t)`` returns at
-companion time ``t`` (immediately when it is past).  The loop computes its deadlines as
-``t0 + k * period`` and sleeps until them, so it never drifts.  ``RealTimeClock`` follows the
-monotonic wall clock (real vehicles); the bundled SITL's clocks follow its simulation time
+companion time ``t`` (immediately when it is past); ``await clock.sleep(s)`` waits ``s`` of
+companion time without driving it (the vehicle handles' timers: ``link.clock.LinkClock``).  The
+loop computes its deadlines as ``t0 + k * period`` and sleeps until them, so it never drifts.
+``RealTimeClock`` follows the monotonic wall clock (real vehicles); the bundled SITL's clocks follow its simulation time
 (``autopilot.companion.bundled``: ``SimulationClock``, ``LockstepClock``).  Nothing else in the
 companion reads wall time for its logic (wall time is only measured, for the timing statistics).
 """
@@ -24,6 +25,9 @@ class Clock(Protocol):
     async def sleep_until(self, t: float) -> None:
         """Return at companion time ``t``."""
 
+    async def sleep(self, seconds: float) -> None:
+        """Return ``seconds`` of companion time from now (link's timers; never drives a lockstep clock)."""
+
 
 class RealTimeClock:
     """Monotonic wall time.
@@ -40,6 +44,9 @@ class RealTimeClock:
 
     def now(self) -> float:
         return time.monotonic() - self._wall0
+
+    async def sleep(self, seconds: float) -> None:
+        await asyncio.sleep(seconds)
 
     async def sleep_until(self, t: float) -> None:
         wall_deadline = self._wall0 + t

@@ -94,7 +94,7 @@ class FlightScript:
         target, options = craft.target, self.options
         try:
             vehicle = await wait_vehicle(target.connection, timeout=options.connect_timeout_s,
-                                         system_id=target.system_id, clock=self.clock.now,
+                                         system_id=target.system_id, clock=self.clock,
                                          link_timeout_s=options.lost_after_s, command_policy=options.command_policy)
         except LinkError:
             which = f" from system {target.system_id}" if target.system_id is not None else ""
