@@ -55,8 +55,10 @@ class LockstepClock:
     After each tick it yields to the event loop until every datagram the vehicles sent in that
     tick has been read (an asyncio datagram transport reads at least one datagram per ready socket
     per loop iteration), so telemetry is stamped with the tick it was sent in.  Then it wakes the
-    link timers (``sleep``: command retries, TIMESYNC, setpoint re-sends) that are due, in deadline
-    order, and lets them run before the next tick: everything the companion sends is then a
+    link timers (``sleep``: command retries, TIMESYNC, setpoint re-sends) whose deadline has passed
+    (at the first tick after it, so that a setpoint stream's keep-alive due at a loop deadline
+    does not go out before the loop's own setpoint of that tick), in deadline order, and lets
+    them run before the next tick: everything the companion sends is then a
     function of simulation time, and a run with link faults repeats bit for bit.
     """
 
@@ -79,7 +81,7 @@ class LockstepClock:
 
     def _wake_due(self) -> bool:
         woke = False
-        limit = self.now() + self._half_tick
+        limit = self.now() - self._half_tick  # strictly past: a timer due at a loop deadline yields to the loop's tick
         while self._timers and self._timers[0][0] <= limit:
             _, _, future = heapq.heappop(self._timers)
             if not future.done():
@@ -120,7 +122,8 @@ class SimulationClock:
         return self._server.now_s
 
     async def sleep(self, seconds: float) -> None:
-        await self.sleep_until(self.now() + seconds)
+        """About ``seconds`` of simulation time (link's timers: no spin, they need no precision)."""
+        await asyncio.sleep(seconds / self._speedup)
 
     async def sleep_until(self, t: float) -> None:
         remaining = (t - self._server.now_s) / self._speedup

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
-from companion_helpers import PAPER, short_paper_mission
+from companion_helpers import PAPER, read_tlog, sent, short_paper_mission
 
 from autopilot.cli import main
 from autopilot.companion.bundled import bundled_vehicles
@@ -42,6 +42,8 @@ def test_two_lockstep_runs_with_latency_and_loss_and_one_seed_are_identical(tmp_
     assert _without_wall_time(first) == _without_wall_time(second)
     for name in VEHICLES:  # .tlog stamps are companion (simulation) time in lockstep: byte for byte
         assert (tmp_path / "a" / f"{name}.tlog").read_bytes() == (tmp_path / "b" / f"{name}.tlog").read_bytes(), name
+    setpoints = [m._timestamp for m in sent(read_tlog(tmp_path / "a" / "leader.tlog"), "SET_ATTITUDE_TARGET")]
+    assert len(setpoints) == len(set(setpoints))  # one per loop tick: no stream keep-alive beside the loop's own
     other = _fly(mission, tmp_path / "c", *faults[:-1], "12")
     assert _without_wall_time(other) != _without_wall_time(first)  # another seed, other draws
 
