@@ -28,6 +28,13 @@ class VehicleTrace:
     follows: str | None = None
     offset_m: tuple[float, float, float] | None = None
     extra: dict[str, np.ndarray] = field(default_factory=dict)  # optional series for plots
+    valid_until_s: float | None = None  # its figures only up to this time (a lost or released vehicle)
+
+    @property
+    def valid(self) -> np.ndarray:
+        """(n,) bool: samples inside the valid window, with finite positions and references."""
+        ok = np.all(np.isfinite(self.pos), axis=1) & np.all(np.isfinite(self.ref_pos), axis=1)
+        return ok if self.valid_until_s is None else ok & (self.t <= self.valid_until_s + 1e-9)
 
     @property
     def error(self) -> np.ndarray:
@@ -70,25 +77,37 @@ def offset_errors(leader: VehicleTrace, follower: VehicleTrace) -> np.ndarray:
     return np.hypot(forward - fwd_d, right - right_d)
 
 
+def _valid_offset_errors(leader: VehicleTrace, follower: VehicleTrace) -> np.ndarray:
+    """``offset_errors`` over the samples valid for both."""
+    both = leader.valid & follower.valid
+    errors = offset_errors(leader, follower)
+    return errors[both & np.isfinite(errors)]
+
+
 def vehicle_metrics(tr: VehicleTrace, report_at: tuple[float, ...], onset_s: float, band_m: float,
                     duration_s: float) -> dict:
-    e = tr.error
-    abs_at = {}
+    """Its figures over its valid window only (``VehicleTrace.valid``); None where there is no valid sample."""
+    valid = tr.valid
+    t, e, exy = tr.t[valid], tr.error[valid], tr.error_xy[valid]
+    abs_at: dict[str, dict[str, float | None]] = {}
     for at in report_at:
-        i = int(np.argmin(np.abs(tr.t - at)))
-        abs_at[f"{at:.1f}"] = {axis: _finite(abs(e[i, k])) for k, axis in enumerate("xyz")}
-    rms = np.sqrt(np.mean(e * e, axis=0))
-    exy = tr.error_xy
-    after = tr.t >= onset_s
+        inside = t.size > 0 and at <= t[-1] + 0.01  # a report time after the valid window: no figure
+        i = int(np.argmin(np.abs(t - at))) if inside else 0
+        abs_at[f"{at:.1f}"] = ({axis: _finite(abs(e[i, k])) for k, axis in enumerate("xyz")} if inside
+                               else dict.fromkeys("xyz"))
+    rms = np.sqrt(np.mean(e * e, axis=0)) if t.size else np.full(3, np.nan)
+    after = t >= onset_s
     max_after = float(np.max(exy[after])) if np.any(after) else float("nan")
     return {
         "abs_error_at": abs_at,
         "rms_error_m": {axis: _finite(rms[k]) for k, axis in enumerate("xyz")},
         "max_xy_error_after_disturbance_m": _finite(max_after),
-        "settling_time_s": settling_time(tr.t, exy, onset_s, band_m),
+        "settling_time_s": settling_time(t, exy, onset_s, band_m) if t.size else None,
         "thrust_total_variation_per_s": _finite(tr.thrust_variation_n / duration_s),
         "tilt_cmd_total_variation_per_s": _finite(tr.tilt_variation_rad / duration_s),
-        "final_xy_error_m": _finite(float(exy[-1])),
+        "final_xy_error_m": _finite(float(exy[-1])) if t.size else None,
+        "valid_until_s": _finite(float(t[-1])) if tr.valid_until_s is not None and t.size else (
+            None if tr.valid_until_s is None else 0.0),
     }
 
 
@@ -96,9 +115,9 @@ def controller_metrics(traces: list[VehicleTrace], report_at: tuple[float, ...],
                        band_m: float, duration_s: float) -> dict:
     by_name = {tr.name: tr for tr in traces}
     vehicles = {tr.name: vehicle_metrics(tr, report_at, onset_s, band_m, duration_s) for tr in traces}
-    offset_sq = [offset_errors(by_name[tr.follows], tr) ** 2 for tr in traces if tr.follows]
-    rms_offset = float(np.sqrt(np.mean(np.concatenate(offset_sq)))) if offset_sq else 0.0
-    per_follower = {tr.name: _finite(float(np.sqrt(np.mean(offset_errors(by_name[tr.follows], tr) ** 2))))
-                    for tr in traces if tr.follows}
+    offset_sq = {tr.name: _valid_offset_errors(by_name[tr.follows], tr) ** 2 for tr in traces if tr.follows}
+    pooled = np.concatenate(list(offset_sq.values())) if offset_sq else np.zeros(0)
+    rms_offset = float(np.sqrt(np.mean(pooled))) if pooled.size else (0.0 if not offset_sq else float("nan"))
+    per_follower = {name: _finite(float(np.sqrt(np.mean(sq)))) if sq.size else None for name, sq in offset_sq.items()}
     formation = {"rms_offset_error_m": _finite(rms_offset), "per_follower_rms_m": per_follower}
     return {"vehicles": vehicles, "formation": formation}

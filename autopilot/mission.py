@@ -102,6 +102,22 @@ class FlyConfig:
 # --- end [fly] ---
 
 
+# --- [safety]: the companion's divergence watchdog and landing (autopilot.companion.watchdog); docs/safety.md ---
+@dataclass(frozen=True)
+class SafetyConfig:
+    max_tracking_error_m: float = field(default=5.0, metadata={"gt": 0.0})  # |measured - reference| (3-D)
+    max_tilt_saturation_s: float = field(default=3.0, metadata={"gt": 0.0})  # commanded tilt at the limit this long
+    geofence_radius_m: float | None = field(default=None, metadata={"gt": 0.0})  # horizontal, around each start
+    # (ignored when the mission has an [inspection] geofence, which is used instead)
+    max_altitude_m: float | None = field(default=None, metadata={"gt": 0.0})  # above the ground (default: the
+    # inspection geofence's ceiling, else none)
+    geofence_margin_m: float = field(default=2.0, metadata={"ge": 0.0})  # the inspection fence, widened by this
+    hold_then_land_s: float = field(default=10.0, metadata={"ge": 0.0})  # a held or lost vehicle lands after this
+    max_stop_s: float = field(default=30.0, metadata={"gt": 0.0})  # longest stop path (else: refused, land)
+    max_approach_s: float = field(default=120.0, metadata={"gt": 0.0})  # longest approach path (else refused)
+# --- end [safety] ---
+
+
 @dataclass(frozen=True)
 class Mission:
     name: str
@@ -120,6 +136,7 @@ class Mission:
     gains: dict[str, Any] = field(default_factory=dict)  # raw [gains] overrides, checked at load
     inspection: InspectionConfig | None = None  # solar-park inspection (autopilot.inspection)
     fly: FlyConfig = FlyConfig()  # [fly] (autopilot.companion)
+    safety: SafetyConfig = SafetyConfig()  # [safety] (autopilot.companion.watchdog)
     source: str = ""
 
     @functools.cached_property

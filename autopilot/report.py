@@ -37,6 +37,10 @@ def table4(mission_name: str, results: dict[str, dict], report_at: tuple[float, 
     return table
 
 
+def _fixed(x: float | None, digits: int) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
 def _rms_xy(v: dict) -> float | None:
     rx, ry = v["rms_error_m"]["x"], v["rms_error_m"]["y"]
     return None if rx is None or ry is None else (rx * rx + ry * ry) ** 0.5
@@ -46,8 +50,8 @@ SUMMARY_ROWS = (
     ("max e_xy after onset [m]", lambda v: _cm(v["max_xy_error_after_disturbance_m"])),
     ("settling [s]", lambda v: "never" if v["settling_time_s"] is None else f"{v['settling_time_s']:.2f}"),
     ("rms e_xy [m]", lambda v: _cm(_rms_xy(v))),
-    ("thrust var [N/s]", lambda v: f"{v['thrust_total_variation_per_s']:.1f}"),
-    ("tilt cmd var [rad/s]", lambda v: f"{v['tilt_cmd_total_variation_per_s']:.2f}"),
+    ("thrust var [N/s]", lambda v: _fixed(v["thrust_total_variation_per_s"], 1)),
+    ("tilt cmd var [rad/s]", lambda v: _fixed(v["tilt_cmd_total_variation_per_s"], 2)),
 )
 
 

@@ -8,9 +8,11 @@ calls it with one entry per controller it ran, `fly` with the one it flew, so bo
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from rich.console import Console
 
 from .inspection.coverage import CoverageReport, track_coverage
@@ -20,6 +22,22 @@ from .mission import Mission
 from .report import write_metrics, write_plots
 
 Runs = dict[str, list[VehicleTrace]]
+
+
+def json_safe(value: Any) -> Any:
+    """``value`` with every number finite or None (NaN, inf -> None; numpy scalars -> Python): metrics.json
+    never carries a stale or infinite figure, and writing it never fails on one."""
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value
 
 
 def run_metrics(mission: Mission, traces: list[VehicleTrace], duration_s: float | None = None) -> dict[str, Any]:
@@ -48,7 +66,7 @@ def write_run(console: Console, out: Path, mission: Mission, runs: Runs, results
     if coverage:
         extra = {**extra, "coverage": {c: report.as_json() for c, report in coverage.items()}}
     out.mkdir(parents=True, exist_ok=True)
-    write_metrics(out / "metrics.json", mission.name, results, extra)
+    write_metrics(out / "metrics.json", mission.name, json_safe(results), json_safe(extra))
     files = [out / "metrics.json"]
     if plots:
         figures = write_plots(out, mission.name, runs, mission.disturbance.onset_s)

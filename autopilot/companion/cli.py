@@ -5,7 +5,8 @@ started in this process on loopback and flown (``--speedup``, ``--lockstep``, ``
 ``--link-loss`` configure them); with URLs the companion connects to real autopilots.  While
 flying, a live view (on a terminal); at the end the Table-4 table, ``DIR/metrics.json`` (the keys
 of `formation simulate`, plus the link and loop figures), plots and one .tlog per connection.
-Exit status: 0 completed, 1 the mission ended early or could not be flown, 2 a user error.
+Exit status: 0 completed, 1 the mission ended early, was aborted or could not be flown, 2 a user error,
+130 Ctrl-C, 143 SIGTERM; the report and metrics.json are written after every ending (docs/safety.md).
 """
 
 from __future__ import annotations
@@ -15,9 +16,10 @@ import asyncio
 import contextlib
 import logging
 import signal
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Coroutine
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -27,8 +29,8 @@ from rich.table import Table
 from autopilot.control.registry import controller_names
 from autopilot.errors import UserError
 from autopilot.mission import Mission, load_mission
-from autopilot.report import print_report
-from autopilot.run_report import run_metrics, write_run
+from autopilot.report import print_report, write_metrics
+from autopilot.run_report import json_safe, run_metrics, write_run
 
 from .clock import Clock, RealTimeClock
 from .errors import FlightError
@@ -122,29 +124,71 @@ def run(args: argparse.Namespace) -> int:
     if options.gains == "paper" and options.rate_hz < PAPER_GAINS_MIN_RATE_HZ:
         console.print(f"note: the paper gain set is a 1 kHz design and diverges at {options.rate_hz:g} Hz "
                       "(docs/control.md); --gains tuned flies the companion's set", style="yellow")
+    flight = _Flight()
+    code = _run_flight(flight, _fly(mission, options, endpoints, bundled, out, console, flight))
+    result = flight.result()
     try:
-        result = asyncio.run(_fly(mission, options, endpoints, bundled, out, console))
+        if result is not None:
+            _report(console, result, bundled, out, plots=not args.no_plots)
+        else:
+            _write_bare_metrics(console, out, mission, "aborted: nothing was flown")
+    except Exception:  # the exit status still says how the flight ended
+        logging.getLogger(__name__).exception("formation fly: writing the report failed")
+        code = 1 if code is None else code
+    if code is None:
+        return 0 if result is not None and result.outcome == "completed" else 1
+    return code
+
+
+@dataclass
+class _Flight:
+    """The companion of a flight, kept so the report is written after every ending."""
+
+    companion: Companion | None = None
+
+    def result(self) -> FlightResult | None:
+        if self.companion is None:
+            return None
+        try:
+            return self.companion.result()
+        except Exception:  # the report must not hide how the flight ended
+            logging.getLogger(__name__).exception("no flight result")
+            return None
+
+
+def _run_flight(flight: _Flight, main: Coroutine[Any, Any, None]) -> int | None:
+    """Run the flight; the exit status of how it ended early (None: it ran to its end)."""
+    errors = Console(stderr=True)
+    try:
+        asyncio.run(main)
     except asyncio.CancelledError:  # SIGTERM
-        Console(stderr=True).print("terminated: every vehicle flown was commanded to land", markup=False)
+        errors.print("terminated: every vehicle flown was commanded to land", markup=False)
         return 143
+    except KeyboardInterrupt:
+        errors.print("interrupted: every vehicle flown was commanded to land", markup=False)
+        return 130
     except FlightError as exc:
-        Console(stderr=True).print(f"formation fly: {exc}", markup=False, highlight=False, soft_wrap=True)
+        errors.print(f"formation fly: {exc}", markup=False, highlight=False, soft_wrap=True)
         return 1
-    _report(console, result, bundled, out, plots=not args.no_plots)
-    return 0 if result.outcome == "completed" else 1
+    except Exception as exc:  # a bug: the vehicles were landed (Companion._run); report, then exit 1
+        logging.getLogger(__name__).exception("formation fly: the flight failed")
+        errors.print(f"formation fly: the flight failed: {exc!r}", markup=False, highlight=False, soft_wrap=True)
+        return 1
+    return None
 
 
 async def _fly(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpoint],
-               bundled: BundledSettings | None, out: Path, console: Console) -> FlightResult:
+               bundled: BundledSettings | None, out: Path, console: Console, flight: _Flight) -> None:
     task = asyncio.current_task()
     assert task is not None
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGTERM, task.cancel)
     try:
         async with _vehicles(mission, options, endpoints, bundled, out) as companion:
+            flight.companion = companion
             view = loop.create_task(LiveView(companion, console).run()) if console.is_terminal else None
             try:
-                return await companion.fly()
+                await companion.fly()
             finally:
                 if view is not None:
                     view.cancel()
@@ -180,10 +224,20 @@ def _timing_summary(timing: LoopTiming) -> dict[str, float | int]:
             "skipped_ticks": timing.skipped}
 
 
+def _write_bare_metrics(console: Console, out: Path, mission: Mission, outcome: str, extra: dict | None = None) -> None:
+    """metrics.json of a flight that never reached the mission: its outcome, no figures."""
+    doc = json_safe({"mode": "fly", "outcome": outcome, **(extra or {})})
+    write_metrics(out / "metrics.json", mission.name, {}, doc)
+    console.print(f"{mission.name}: {outcome} before the mission started: wrote {out / 'metrics.json'}")
+
+
 def _report(console: Console, result: FlightResult, bundled: BundledSettings | None, out: Path, plots: bool) -> None:
+    """The report of any ending: console tables, metrics.json (finite or null) and the plots."""
     mission = result.mission
+    timing = _timing_summary(result.timing)
+    source = bundled.label if bundled is not None else "MAVLink vehicles"
     if not result.traces:
-        console.print(f"{mission.name}: {result.outcome} before the mission started: nothing to report")
+        _write_bare_metrics(console, out, mission, result.outcome, _metrics_extra(result, bundled, source, timing))
         return
     duration = float(result.traces[0].t[-1])
     report_at = tuple(t for t in mission.report.at_s if t <= duration)
@@ -191,10 +245,13 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
     metrics["realtime_factor"] = result.realtime_factor
     metrics["rate_hz"] = result.rate_hz
     results = {result.controller: metrics}
-    print_report(console, mission.name, results, report_at)
-    console.print(_link_table(result.link))
-    timing = _timing_summary(result.timing)
-    source = bundled.label if bundled is not None else "MAVLink vehicles"
+    try:
+        print_report(console, mission.name, results, report_at)
+        console.print(_link_table(result.link))
+    except Exception:  # the tables are for people; metrics.json below is written whatever happens
+        logging.getLogger(__name__).exception("the report tables failed")
+    for event in result.events:
+        console.print(f"  {event}", markup=False, highlight=False)
     console.print(f"{mission.name}: {result.outcome}; {duration:.1f} s flown in {result.mission_wall_s:.1f} s "
                   f"({result.realtime_factor:.1f}x real time) on {source}; loop {result.rate_hz:g} Hz, step "
                   f"p99 {timing['step_p99_us']:.0f} us, lateness p99 {timing['lateness_p99_us']:.0f} us; "
@@ -227,5 +284,5 @@ def _metrics_extra(result: FlightResult, bundled: BundledSettings | None, source
         "delay_ms": bundled.latency_s * 1e3 if bundled is not None else None,
         "delay_compensation": result.delay_compensation, "outcome": result.outcome, "vehicles": source,
         "link_loss": bundled.loss if bundled is not None else None, "altitude_shift_m": result.altitude_shift_m,
-        "link": result.link, "loop": timing,
+        "link": result.link, "loop": timing, "valid_until_s": result.valid_until_s, "events": result.events,
     }

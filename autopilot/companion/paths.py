@@ -28,8 +28,12 @@ STOP_DECEL_MPS2 = 1.0  # mean deceleration of the stop path
 MIN_SEPARATION_M = 1.0  # approach paths of two vehicles must stay this far apart
 
 
+MAX_PATH_TICKS = 1_000_000  # no path table longer than this, whatever the caller's bound (10^4 s at 100 Hz)
+
+
 class PathError(ValueError):
-    """Approach paths that would bring two vehicles too close."""
+    """A path the companion refuses to fly: two vehicles too close, or a path longer than its bound
+    (a diverged reference state: the vehicles are landed instead)."""
 
 
 @dataclass(frozen=True)
@@ -97,26 +101,42 @@ def rest_state(meas_row: np.ndarray) -> np.ndarray:
     return row
 
 
-def approach_plan(loop: FormationLoop, starts: np.ndarray, speed_mps: float) -> tuple[np.ndarray, float]:
+def approach_plan(loop: FormationLoop, starts: np.ndarray, speed_mps: float,
+                  max_duration_s: float = 120.0) -> tuple[np.ndarray, float]:
     """Paths (n, ticks, REF_N) from rest states ``starts`` to the start slots, and their common duration.
 
     Everyone arrives together, so the duration (a whole number of loop periods) is the farthest
     vehicle's at ``speed_mps`` peak speed.  A rover's slot is on the ground where it is (its loop
-    ignores altitude).
+    ignores altitude).  ``PathError`` when that takes longer than ``max_duration_s``.
     """
     ends = start_slots(loop)
     rovers = loop.kind != KIND_QUAD
     ends[rovers, REF_POS + 2] = starts[rovers, REF_POS + 2]
     ends[rovers, REF_VEL + 2] = ends[rovers, REF_ACC + 2] = 0.0
     distance = float(np.max(np.linalg.norm(ends[:, REF_POS:REF_POS + 3] - starts[:, REF_POS:REF_POS + 3], axis=1)))
-    duration = math.ceil(max(MIN_APPROACH_S, QUINTIC_PEAK_SPEED * distance / speed_mps) / loop.dt) * loop.dt
-    return path_tables(starts, ends, duration, loop.dt), duration
+    needed = max(MIN_APPROACH_S, QUINTIC_PEAK_SPEED * distance / speed_mps)
+    _check_duration("approach", needed, max_duration_s, f"the farthest vehicle is {distance:.4g} m from its slot")
+    duration = math.ceil(needed / loop.dt) * loop.dt
+    return path_tables(starts, ends, duration, loop.dt, max_duration_s=max_duration_s), duration
 
 
-def stop_paths(states: np.ndarray) -> tuple[np.ndarray, float]:
-    """Rest states and a common duration that bring reference states ``states`` (n, REF_N) to a stop."""
+def _check_duration(what: str, duration: float, bound: float, why: str) -> None:
+    if not (math.isfinite(duration) and duration <= bound):  # NaN, inf or too long
+        raise PathError(f"the {what} path would take {duration:.4g} s (more than {bound:g} s: {why}); refused")
+
+
+def stop_paths(states: np.ndarray, max_duration_s: float = 30.0) -> tuple[np.ndarray, float]:
+    """Rest states and a common duration that bring reference states ``states`` (n, REF_N) to a stop.
+
+    ``PathError`` when stopping takes longer than ``max_duration_s`` (a reference speed above
+    ``max_duration_s * STOP_DECEL_MPS2``, or not finite: a diverged state).
+    """
     speeds = np.linalg.norm(states[:, REF_VEL:REF_VEL + 3], axis=1)
-    duration = max(MIN_STOP_S, float(np.max(speeds)) / STOP_DECEL_MPS2)
+    fastest = float(np.max(speeds))
+    duration = max(MIN_STOP_S, fastest / STOP_DECEL_MPS2)
+    if not np.all(np.isfinite(states)):
+        duration = math.inf
+    _check_duration("stop", duration, max_duration_s, f"a reference speed of {fastest:.4g} m/s")
     ends = np.zeros_like(states)
     # Where a quintic from (p, v, a) comes to rest with a natural (symmetric) deceleration.
     ends[:, REF_POS:REF_POS + 3] = states[:, REF_POS:REF_POS + 3] + 0.5 * duration * states[:, REF_VEL:REF_VEL + 3]
@@ -124,9 +144,15 @@ def stop_paths(states: np.ndarray) -> tuple[np.ndarray, float]:
     return ends, duration
 
 
-def path_tables(starts: np.ndarray, ends: np.ndarray, duration: float, dt: float, first: float = 0.0) -> np.ndarray:
+def path_tables(starts: np.ndarray, ends: np.ndarray, duration: float, dt: float, first: float = 0.0,
+                max_duration_s: float | None = None) -> np.ndarray:
     """(n, ticks, REF_N): each vehicle's quintic from ``starts[i]`` to ``ends[i]``, sampled every ``dt``
-    from ``first`` to ``duration``."""
+    from ``first`` to ``duration``; ``PathError`` beyond ``max_duration_s`` or ``MAX_PATH_TICKS`` ticks
+    (the table is never sized by a diverged number)."""
+    bound = duration if max_duration_s is None else max_duration_s
+    _check_duration("planned", duration, min(bound, MAX_PATH_TICKS * dt), "bounded by the mission's [safety]")
+    if not (np.all(np.isfinite(starts)) and np.all(np.isfinite(ends))):
+        raise PathError("a path from or to a state that is not finite; refused")
     t = first + np.arange(int(round((duration - first) / dt)) + 1) * dt
     return np.stack([Quintic(s, e, duration).evaluate(t).table() for s, e in zip(starts, ends, strict=True)])
 

@@ -5,8 +5,17 @@
 * A lost leader puts everyone following it (directly or through another follower) on hold.
 * A lost follower makes the others continue, or hold when ``mission.fly.follower_lost = "hold"``.
 * When nobody is flown any more the course ends early (``outcome`` says why).
-* Abort (an exception or a cancellation, e.g. Ctrl-C): every vehicle still flown is commanded to
-  land (a rover: its hold), then its stream stops.
+* A diverged vehicle (watchdog.py: tracking error, tilt saturation, geofence) holds, then lands;
+  its followers hold (then land), the others continue or hold per ``follower_lost``; the outcome
+  says ``aborted: <vehicle> <reason>``.
+* An external mode change (a flown vehicle's HEARTBEAT reports a mode the companion did not
+  command, e.g. the pilot's RC switch or a GCS): that vehicle is released (its stream stops, it
+  is never commanded again) and the policy runs for the others as if it were lost.
+* No vehicle is left in the air: a held or lost vehicle is commanded to land ``[safety]
+  hold_then_land_s`` after it was held (if LAND is not acknowledged, its own failsafe acts).
+* Abort (an exception or a cancellation, e.g. Ctrl-C): every vehicle still flown, held or lost is
+  commanded to land (a rover: its hold), then its stream stops.  The abort never raises: each
+  vehicle's action is wrapped, so one failure never keeps the others' LANDs from going out.
 
 A vehicle's setpoint stream stops only after its mode switch was answered (or failed).
 ``Policies`` is a part of ``Companion`` (runner.py).
@@ -18,13 +27,19 @@ import asyncio
 import logging
 from collections.abc import Awaitable
 
+import numpy as np
+
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
 from link import CommandPolicy, LinkError, do_set_mode_params, mavlink
 
+from .clock import Clock
 from .craft import Craft, Status
-from .flight_phase import FlightPhase, Segment
+from .flight_phase import AIRBORNE_PHASES, FlightPhase, Segment
 from .options import FlyOptions
+from .recorder import FlightRecorder
+from .ticker import Ticker
+from .watchdog import Watchdog
 
 _log = logging.getLogger(__name__)
 
@@ -43,9 +58,35 @@ class Policies:
     _segment: Segment | None
     _course_done: asyncio.Event
     _tasks: set[asyncio.Task[None]]
+    ticker: Ticker
+    clock: Clock
+    recorder: FlightRecorder
+    meas: np.ndarray
+    watchdog: Watchdog
+    events: list[str]
+    _commanded: set[int]  # vehicles the companion switched out of offboard (their mode changes are ours)
+    _seen_offboard: set[int]  # vehicles whose HEARTBEAT reported the offboard mode
+    _released: set[int]  # vehicles released to someone else (an external mode change)
+
+    def _event(self, text: str) -> None:
+        """Something the report lists (``events`` in metrics.json), stamped with the mission time."""
+        t = self._mission_t()
+        self.events.append(text if t is None else f"mission t = {t:.2f} s: {text}")
+        _log.warning("%s", text)
+
+    def _mission_t(self) -> float | None:
+        """Seconds since mission t = 0 (None before it)."""
+        t0 = self.recorder.t0
+        return None if t0 is None else self.clock.now() - t0
+
+    def _set_outcome(self, outcome: str) -> None:
+        """The flight's outcome, unless an earlier, more serious one was already set."""
+        if self.outcome == "completed" or (self.outcome.startswith("lost:") and not outcome.startswith("lost:")):
+            self.outcome = outcome
 
     async def _switch(self, craft: Craft, mode: str | None, policy: CommandPolicy | None) -> None:
         """DO_SET_MODE to ``mode`` (None: MAV_CMD_NAV_RETURN_TO_LAUNCH); ``LinkError`` if refused or unanswered."""
+        self._commanded.add(craft.index)
         vehicle, policy = craft.link, policy or self.options.command_policy
         heartbeat = vehicle.heartbeat
         assert heartbeat is not None
@@ -77,20 +118,87 @@ class Policies:
     def _hold(self, craft: Craft) -> None:
         if craft.status is Status.CONTROLLED:
             craft.status = Status.HOLDING
-            self._spawn(self._release(craft, craft.setpoints.modes.hold, Status.HELD))
+            self.watchdog.forget(craft.index)
+            self._spawn(self._hold_then_land(craft, self._release(craft, craft.setpoints.modes.hold, Status.HELD)))
+
+    async def _hold_then_land(self, craft: Craft, hold: Awaitable[None]) -> None:
+        """Hold (``hold``), then after ``[safety] hold_then_land_s`` land if it is still held or lost."""
+        await hold
+        await self.ticker.wait_for(self.mission.safety.hold_then_land_s)
+        if craft.status in (Status.HELD, Status.LOST) and craft.index not in self._released:
+            self._event(f"{craft.name}: held {self.mission.safety.hold_then_land_s:g} s: landing")
+            await self._land_released(craft)
+
+    async def _land_released(self, craft: Craft) -> None:
+        """LAND to a vehicle no longer flown (held or lost); never raises (its failsafe is the fallback)."""
+        try:
+            await self._switch(craft, craft.setpoints.modes.land, ABORT_POLICY)
+            if craft.status is Status.HELD:
+                craft.status = Status.LANDING
+        except Exception as exc:
+            _log.warning("%s: LAND not acknowledged (%s); its own failsafe takes over", craft.name, exc)
 
     def _lose(self, craft: Craft) -> None:
         """A vehicle whose telemetry stopped: stop its setpoints now (its autopilot's offboard-loss
         failsafe takes over if the hold command does not get through) and apply the mission policy."""
-        _log.warning("%s: lost (no telemetry for %.2f s)", craft.name, craft.silence_s)
+        self._event(f"{craft.name}: lost (no telemetry for {craft.silence_s:.2f} s)")
         craft.status = Status.LOST
         craft.stop_setpoints()
-        self._spawn(self._release(craft, craft.setpoints.modes.hold, Status.LOST))
+        self.watchdog.forget(craft.index)
+        self._spawn(self._hold_then_land(craft, self._release(craft, craft.setpoints.modes.hold, Status.LOST)))
+        self._apply_policy(craft, f"lost: {craft.name}")
+
+    def _apply_policy(self, craft: Craft, outcome: str) -> None:
+        """The others' reaction to ``craft`` leaving the formation; the course ends when nobody is flown."""
         held, reason = self._lost_policy(craft)
         for other in held:
             self._hold(other)
+        self._set_outcome(outcome)
         if self.phase is not FlightPhase.LAND and not any(c.status is Status.CONTROLLED for c in self.crafts):
             self._end_course_early(reason)
+
+    def _diverge(self, craft: Craft, reason: str) -> None:
+        """The watchdog's breach: ``craft`` holds, then lands; the policy runs for the others."""
+        self._event(f"{craft.name}: {reason}: hold, then land")
+        self._hold(craft)
+        self._apply_policy(craft, f"aborted: {craft.name} {reason}")
+
+    def _release_external(self, craft: Craft, mode: str | None) -> None:
+        """``craft``'s mode was changed by someone else: release it (stream stopped, never commanded again)."""
+        self._event(f"{craft.name}: mode changed to {mode} externally: released")
+        self._released.add(craft.index)
+        craft.stop_setpoints()
+        craft.status = Status.DONE
+        self.watchdog.forget(craft.index)
+        self._apply_policy(craft, f"released: {craft.name} (external mode change to {mode})")
+
+    def _watch(self, t: float) -> None:
+        """After each tick: every flown vehicle's divergence checks and its mode (external changes)."""
+        if self.phase not in AIRBORNE_PHASES:
+            return
+        sp = self.loop.sp
+        for craft in self.crafts:
+            if craft.status is not Status.CONTROLLED or craft.silence_s > self.options.lost_after_s:
+                continue
+            if self._external_mode(craft):
+                continue
+            reason = self.watchdog.check(t, craft.index, self.meas[craft.index], self.loop.cur_ref[craft.index],
+                                         sp[craft.index])
+            if reason is not None:
+                self._diverge(craft, reason)
+
+    def _external_mode(self, craft: Craft) -> bool:
+        """Whether ``craft`` left its offboard mode without the companion commanding it (then released)."""
+        if craft.index in self._commanded or craft.path is None or craft.vehicle is None:
+            return False
+        mode = craft.vehicle.mode
+        if mode == craft.path.modes.offboard:
+            self._seen_offboard.add(craft.index)
+            return False
+        if craft.index not in self._seen_offboard:
+            return False  # its HEARTBEAT does not report offboard yet (1 Hz)
+        self._release_external(craft, mode)
+        return True
 
     def _lost_policy(self, lost: Craft) -> tuple[list[Craft], str]:
         """Who is put on hold because ``lost`` is lost, and why the course would end."""
@@ -102,7 +210,7 @@ class Policies:
         return [], f"{lost.name} lost"
 
     def _end_course_early(self, reason: str) -> None:
-        self.outcome = f"ended early: {reason}"
+        self._set_outcome(f"ended early: {reason}")
         if self._segment is not None:
             self._segment.record = False
         self._course_done.set()
@@ -117,11 +225,23 @@ class Policies:
         return found
 
     async def _abort(self) -> None:
-        """Every vehicle still flown is commanded to land (a rover: its hold); then its stream stops."""
+        """Every vehicle still flown is commanded to land (a rover: its hold), then its stream stops; held
+        and lost vehicles are commanded to land too.  Never raises: each vehicle's action is wrapped."""
         self.phase = FlightPhase.ABORT
-        releases = [self._release(c, c.setpoints.modes.land, Status.LANDING, ABORT_POLICY)
-                    for c in self.crafts if c.stream is not None]
-        await asyncio.gather(*releases)
+        await asyncio.gather(*(self._abort_one(c) for c in self.crafts))
+
+    async def _abort_one(self, craft: Craft) -> None:
+        try:
+            if craft.stream is not None:
+                await self._release(craft, craft.setpoints.modes.land, Status.LANDING, ABORT_POLICY)
+            elif craft.status in (Status.HOLDING, Status.HELD, Status.LOST) and craft.index not in self._released:
+                await self._land_released(craft)
+        except Exception as exc:
+            _log.warning("%s: abort action failed: %r", craft.name, exc)
+            try:
+                craft.stop_setpoints()
+            except Exception as stop_exc:
+                _log.warning("%s: stopping its setpoints failed: %r", craft.name, stop_exc)
 
     def _spawn(self, coroutine: Awaitable[None]) -> None:
         task = asyncio.ensure_future(coroutine)

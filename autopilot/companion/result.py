@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from dataclasses import dataclass
+from collections.abc import Collection, Iterable
+from dataclasses import dataclass, field
 
 from autopilot.metrics import VehicleTrace
 from autopilot.mission import Mission
@@ -25,6 +25,8 @@ class FlightResult:
     timing: LoopTiming
     mission_wall_s: float
     link: dict[str, dict]
+    valid_until_s: dict[str, float | None] = field(default_factory=dict)  # per vehicle (None: all flown)
+    events: list[str] = field(default_factory=list)  # what the policies did, in order
 
     @property
     def realtime_factor(self) -> float:
@@ -33,14 +35,18 @@ class FlightResult:
         return flown / self.mission_wall_s if self.mission_wall_s > 0 else 0.0
 
 
-def link_summary(crafts: Iterable[Craft]) -> dict[str, dict]:
+def link_summary(crafts: Iterable[Craft], released: Collection[int] = ()) -> dict[str, dict]:
     """Per vehicle: its status, telemetry age and round trip (ms), loss ratio, link losses, messages."""
-    link = {}
+    link: dict[str, dict] = {}
     for c in crafts:
+        if c.vehicle is None:  # never connected
+            link[c.name] = {"status": c.status.value, "telemetry_age_ms": None, "round_trip_ms": None,
+                            "loss_ratio": 0.0, "link_losses": 0, "rx_messages": 0}
+            continue
         v, stats = c.link, c.link.stats
         delay = c.clock_offset.delay_s if c.clock_offset is not None else None
         link[c.name] = {
-            "status": c.status.value,
+            "status": "released" if c.index in released else c.status.value,
             "telemetry_age_ms": None if delay is None else delay * 1e3,
             "round_trip_ms": None if v.round_trip_s is None else v.round_trip_s * 1e3,
             "loss_ratio": stats.loss_ratio,

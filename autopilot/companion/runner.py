@@ -29,6 +29,7 @@ from autopilot.mission import Mission
 from .clock import Clock
 from .control_tick import ControlTick
 from .craft import Craft, Status, Target
+from .errors import FlightError
 from .flight_phase import AIRBORNE_PHASES, FlightPhase, Segment
 from .measurement import MeasuredState
 from .options import DEFAULT_OPTIONS, FlyOptions
@@ -39,6 +40,7 @@ from .result import FlightResult, link_summary
 from .script import FlightScript, MissionHook
 from .setpoint_paths import SetpointPath
 from .ticker import LoopTiming, Ticker
+from .watchdog import Watchdog
 
 __all__ = ["AIRBORNE_PHASES", "Companion", "Craft", "FlightPhase", "FlightResult", "FlyOptions", "LoopTiming",
            "MissionHook", "Segment", "SetpointPath", "Status", "Target"]
@@ -81,6 +83,13 @@ class Companion(FlightScript, Policies, ControlTick):
         self._course_done = asyncio.Event()  # the last chained segment ran its last tick
         self._tasks: set[asyncio.Task[None]] = set()
         self._mission_wall: list[float] = []  # perf_counter at mission start and end
+        self.watchdog = Watchdog(mission, self.loop, self.altitude_shift_m)
+        self.events: list[str] = []  # what the policies did (metrics.json "events")
+        self._commanded: set[int] = set()
+        self._seen_offboard: set[int] = set()
+        self._released: set[int] = set()
+        self._valid_until: dict[int, float] = {}  # mission time of each vehicle's last valid telemetry
+        self._invalid: set[int] = set()  # vehicles no longer flown on valid telemetry during the mission
 
     def _crafts(self, targets: Iterable[Target], origins: Mapping[str, tuple[float, float, float]] | None,
                 rover_point_reported: bool) -> list[Craft]:
@@ -161,9 +170,47 @@ class Companion(FlightScript, Policies, ControlTick):
     def _on_tick(self, t: float) -> None:
         try:
             self._tick(t)
+            self._watch(t)
+            self._track_validity()
         except Exception:  # the loop is broken: stop computing (the ticker aborts the flight)
             self._segment = None
             raise
+
+    def _track_validity(self) -> None:
+        """Each vehicle's last valid telemetry (mission time) while it is flown during the mission."""
+        t0 = self.recorder.t0
+        if t0 is None or self.phase is not FlightPhase.MISSION:
+            return
+        for craft in self.crafts:
+            position = craft.vehicle.position_ned if craft.vehicle is not None else None
+            if craft.index in self._invalid:
+                continue
+            if (craft.status is Status.CONTROLLED and position is not None
+                    and craft.silence_s <= self.options.lost_after_s):
+                self._valid_until[craft.index] = max(0.0, position.received_at - t0)
+            else:
+                self._invalid.add(craft.index)
+                self._valid_until.setdefault(craft.index, 0.0)
+
+    def valid_until(self) -> dict[str, float | None]:
+        """Per vehicle: mission time up to which its figures are valid (its own telemetry and its
+        leader's, up the chain); None: the whole mission flown."""
+        own = {i: self._valid_until.get(i, 0.0) for i in self._invalid}
+        out: dict[str, float | None] = {}
+        for craft in self.crafts:
+            limits, i = [], craft.index
+            while i >= 0:
+                if own.get(i) is not None:
+                    limits.append(own[i])
+                i = int(self.loop.leader[i])
+            out[craft.name] = min(limits) if limits else None
+        return out
+
+    def _interrupted_outcome(self, error: BaseException) -> str:
+        if isinstance(error, (asyncio.CancelledError, KeyboardInterrupt)):
+            t = self._mission_t()
+            return f"interrupted at t = {t:.1f} s" if t is not None else f"interrupted ({self.phase.value})"
+        return f"aborted: {error}" if isinstance(error, FlightError) else f"aborted: exception {error!r}"
 
     async def _run(self, script_coroutine: Awaitable[None]) -> None:
         """The ticker and ``script_coroutine`` side by side; on any failure or cancellation, abort."""
@@ -178,16 +225,23 @@ class Companion(FlightScript, Policies, ControlTick):
                 failure.result()  # the ticker failed: raise its error
             script.result()
         except BaseException as error:
+            self._set_outcome(self._interrupted_outcome(error))
             script.cancel()
             await asyncio.gather(script, return_exceptions=True)
             _log.warning("aborting the flight: %r", error)
-            await self._abort()
+            try:
+                await self._abort()
+            except Exception as abort_error:
+                _log.error("the abort failed: %r", abort_error)
             raise
         finally:
             for task in (*self._tasks, ticker):
                 task.cancel()
             await asyncio.gather(*self._tasks, ticker, return_exceptions=True)
-            self._close()
+            try:
+                self._close()
+            except Exception as close_error:
+                _log.error("closing the links failed: %r", close_error)
 
     def _close(self) -> None:
         """After the flight: waiters released, recorder stopped, each vehicle's link tasks closed."""
@@ -205,11 +259,14 @@ class Companion(FlightScript, Policies, ControlTick):
         """What was flown so far (traces from mission t = 0)."""
         offsets = [c.clock_offset.offset_s if c.clock_offset is not None else None for c in self.crafts]
         traces = self.recorder.traces(offsets, self._disturbance) if self.recorder.ticks else []
+        valid = self.valid_until()
+        for trace in traces:
+            trace.valid_until_s = valid.get(trace.name)
         wall = self._mission_wall
         mission_wall = (wall[1] if len(wall) > 1 else time.perf_counter()) - wall[0] if wall else 0.0
         return FlightResult(
             mission=self.mission, controller=self.loop.controller, gains=self.loop.gains, rate_hz=1.0 / self.dt,
             delay_compensation=self.options.delay_compensation, outcome=self.outcome,
             altitude_shift_m=self.altitude_shift_m, traces=traces, timing=self.timing, mission_wall_s=mission_wall,
-            link=link_summary(self.crafts),
+            link=link_summary(self.crafts, self._released), valid_until_s=valid, events=list(self.events),
         )

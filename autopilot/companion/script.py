@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import time
 from collections.abc import Awaitable, Callable, Iterable
 from typing import TYPE_CHECKING
@@ -40,6 +41,8 @@ ARMED_REPORT_S = 3.0  # after its ARM was accepted, a vehicle's HEARTBEAT report
 FRESH_S = 0.5  # telemetry younger than this is fresh (healthy phase)
 STOPPED_STREAMS = ("ATTITUDE_QUATERNION", "ODOMETRY", "GLOBAL_POSITION_INT")  # the loop reads neither
 
+_log = logging.getLogger(__name__)
+
 MissionHook = Callable[..., Awaitable[None]]  # called with the Companion
 
 
@@ -64,7 +67,9 @@ class FlightScript:
     if TYPE_CHECKING:  # policies.py
         async def _release(self, craft: Craft, mode: str | None, status: Status,
                            policy: CommandPolicy | None = None) -> None: ...
+        async def _land_released(self, craft: Craft) -> None: ...
         def _spawn(self, coroutine: Awaitable[None]) -> None: ...
+        _released: set[int]
 
     async def _script(self) -> None:
         await self._each(self._connect)
@@ -82,7 +87,10 @@ class FlightScript:
         await self.ticker.wait_until(lambda: all(c.status is not Status.HOLDING for c in self.crafts),
                                      self.options.healthy_timeout_s, "the vehicles put on hold to answer")
         self.phase = FlightPhase.LAND
-        await self._each(self._finish, [c for c in self.crafts if c.status in (Status.CONTROLLED, Status.HELD)])
+        await asyncio.gather(  # nobody is left in the air: the held are landed, the lost told to land
+            self._each(self._finish, [c for c in self.crafts if c.status in (Status.CONTROLLED, Status.HELD)]),
+            self._each(self._land_released, [c for c in self.crafts
+                                             if c.status is Status.LOST and c.index not in self._released]))
         self.phase = FlightPhase.DONE
 
     async def _each(self, action: Callable[[Craft], Awaitable[None]], crafts: Iterable[Craft] | None = None) -> None:
@@ -180,8 +188,9 @@ class FlightScript:
     def _stream_hold(self) -> Segment:
         """Start every setpoint stream, holding each vehicle where it is; returns the approach segment."""
         starts = np.stack([rest_state(row) for row in self.meas])
-        tables, _ = approach_plan(self.loop, starts, self.mission.fly.approach_speed_mps)
         try:
+            tables, _ = approach_plan(self.loop, starts, self.mission.fly.approach_speed_mps,
+                                      self.mission.safety.max_approach_s)
             check_separation(tables, [c.name for c in self.crafts], self.loop.dt)
         except PathError as exc:
             raise FlightError(str(exc)) from None
@@ -233,11 +242,22 @@ class FlightScript:
         """From the mission's last reference states to rest (starting one period on)."""
         self._mission_wall.append(time.perf_counter())
         states = self.loop.cur_ref.copy()
-        ends, duration = stop_paths(states)
-        tables = path_tables(states, ends, duration, self.loop.dt, first=self.loop.dt)
+        for craft in self.crafts:  # those no longer flown: at rest where they are (their references are stale)
+            if craft.status is not Status.CONTROLLED:
+                row = rest_state(self.meas[craft.index])
+                states[craft.index] = np.where(np.isfinite(row), row, 0.0)
+        bound = self.mission.safety.max_stop_s
+        try:  # bounded: a diverged reference is refused (then every vehicle lands), never allocated
+            ends, duration = stop_paths(states, bound)
+            tables = path_tables(states, ends, duration, self.loop.dt, first=self.loop.dt, max_duration_s=bound)
+        except PathError as exc:
+            raise FlightError(f"stop refused: {exc}") from None
         return Segment(FlightPhase.STOP, own_path_loop(self.loop, tables), tables.shape[1])
 
     # --- land ----------------------------------------------------------------------------------
+
+    def _silent(self, craft: Craft) -> bool:
+        return craft.silence_s > self.options.lost_after_s
 
     async def _finish(self, craft: Craft) -> None:
         """Land (or RTL) a quad and see it disarm; a rover holds and is disarmed."""
@@ -245,8 +265,12 @@ class FlightScript:
         rtl = craft.is_quad and self.mission.fly.finish == "rtl"
         await self._release(craft, None if rtl else craft.setpoints.modes.land, Status.LANDING)
         if craft.is_quad:
-            await self.ticker.wait_until(lambda: vehicle.landed_state is LandedState.ON_GROUND,
+            await self.ticker.wait_until(lambda: vehicle.landed_state is LandedState.ON_GROUND or self._silent(craft),
                                          options.land_timeout_s, f"{craft.name} to land")
+            if self._silent(craft):  # lost while landing: its LAND (or its own failsafe) goes on without us
+                _log.warning("%s: lost while landing (no telemetry for %.1f s)", craft.name, craft.silence_s)
+                craft.status = Status.LOST
+                return
             with contextlib.suppress(FlightError):  # auto-disarm, as PX4 and ArduPilot do after landing
                 await self.ticker.wait_until(lambda: vehicle.armed is False, options.disarm_after_s,
                                              f"{craft.name} to disarm")

@@ -83,6 +83,7 @@ class Ticker:
         self._stopped = True
         if self._waiter is not None and not self._waiter.done():
             self._waiter.set_exception(FlightError("the companion has stopped"))
+            self._waiter.exception()  # retrieved: waiters that were cancelled meanwhile leave no warning
 
     async def next_tick(self) -> None:
         """Return after the next loop tick (``FlightError`` once the companion has stopped)."""

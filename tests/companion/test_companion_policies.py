@@ -79,9 +79,10 @@ async def test_a_lost_follower_leaves_the_others_flying(tmp_path) -> None:
         f1 = sitl.server.vehicle("f1").firmware
         await until(companion, lambda: f1.mode is Mode.AUTO_LOITER, "f1's offboard-loss failsafe", 2.0)
         result = await flight
-    assert result.outcome == "completed"
+    assert result.outcome == "lost: f1"  # honest: not everyone completed (exit 1)
     assert companion.craft("leader").status is Status.DONE and companion.craft("f2").status is Status.DONE
-    assert f1.armed and not f1.landed  # held in the air by its own failsafe
+    assert f1.armed and not f1.landed  # unreachable (its link is silent): held in the air by its own failsafe
+    assert 0.9 < result.valid_until_s["f1"] < 1.6 and result.valid_until_s["leader"] is None
 
 
 async def test_a_lost_follower_holds_everyone_when_the_mission_says_so(tmp_path) -> None:

@@ -1,7 +1,9 @@
-"""Ctrl-C on `formation fly`: every vehicle is commanded to land (the rover to hold) before the exit (130)."""
+"""Ctrl-C on `formation fly`: every vehicle is commanded to land (the rover to hold) before the exit (130);
+metrics.json is written."""
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -44,6 +46,8 @@ def test_ctrl_c_lands_every_vehicle(tmp_path) -> None:
             process.kill()
             process.wait()
     assert process.returncode == 130, stderr.decode()
+    doc = json.loads((out / "metrics.json").read_text())  # the report is written after Ctrl-C too
+    assert doc["outcome"].startswith("interrupted at t = ")
     for name, mode in (("leader", LAND), ("f1", LAND), ("f2", LAND), ("ugv", LOITER)):
         messages = read_tlog(out / f"{name}.tlog")
         engaged = mode_requests(messages, OFFBOARD_MAIN_MODE)[0]._timestamp
