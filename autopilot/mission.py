@@ -113,6 +113,8 @@ class SafetyConfig:
     # inspection geofence's ceiling, else none)
     geofence_margin_m: float = field(default=2.0, metadata={"ge": 0.0})  # the inspection fence, widened by this
     hold_then_land_s: float = field(default=10.0, metadata={"ge": 0.0})  # a held or lost vehicle lands after this
+    lost_land_retry_s: float = field(default=15.0, metadata={"ge": 0.0})  # at the end, LAND to a lost vehicle is
+    # retried this long (its link may come back)
     max_stop_s: float = field(default=30.0, metadata={"gt": 0.0})  # longest stop path (else: refused, land)
     max_approach_s: float = field(default=120.0, metadata={"gt": 0.0})  # longest approach path (else refused)
 # --- end [safety] ---

@@ -24,6 +24,7 @@ A vehicle's setpoint stream stops only after its mode switch was answered (or fa
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 from collections.abc import Awaitable
 
@@ -31,10 +32,11 @@ import numpy as np
 
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
-from link import CommandPolicy, LinkError, do_set_mode_params, mavlink
+from link import CommandPolicy, LandedState, LinkError, do_set_mode_params, mavlink
 
 from .clock import Clock
 from .craft import Craft, Status
+from .errors import FlightError
 from .flight_phase import AIRBORNE_PHASES, FlightPhase, Segment
 from .options import FlyOptions
 from .recorder import FlightRecorder
@@ -44,6 +46,8 @@ from .watchdog import Watchdog
 _log = logging.getLogger(__name__)
 
 ABORT_POLICY = CommandPolicy(timeout_s=0.5, retries=3)  # mode switches on the way out: quick
+WATCH_FRESH_S = 0.1  # the watchdog judges a vehicle on telemetry younger than this (its and its leaders')
+SILENT_WHILE_LANDING_S = 5.0  # a lost vehicle told to land, silent this long: no longer waited for
 
 
 class Policies:
@@ -67,6 +71,7 @@ class Policies:
     _commanded: set[int]  # vehicles the companion switched out of offboard (their mode changes are ours)
     _seen_offboard: set[int]  # vehicles whose HEARTBEAT reported the offboard mode
     _released: set[int]  # vehicles released to someone else (an external mode change)
+    _hold_timers: set[int]  # vehicles whose hold-then-land timer runs
 
     def _event(self, text: str) -> None:
         """Something the report lists (``events`` in metrics.json), stamped with the mission time."""
@@ -124,19 +129,39 @@ class Policies:
     async def _hold_then_land(self, craft: Craft, hold: Awaitable[None]) -> None:
         """Hold (``hold``), then after ``[safety] hold_then_land_s`` land if it is still held or lost."""
         await hold
+        if craft.index in self._hold_timers:  # held and then lost: one timer, from the first hold
+            return
+        self._hold_timers.add(craft.index)
         await self.ticker.wait_for(self.mission.safety.hold_then_land_s)
         if craft.status in (Status.HELD, Status.LOST) and craft.index not in self._released:
             self._event(f"{craft.name}: held {self.mission.safety.hold_then_land_s:g} s: landing")
             await self._land_released(craft)
 
-    async def _land_released(self, craft: Craft) -> None:
-        """LAND to a vehicle no longer flown (held or lost); never raises (its failsafe is the fallback)."""
+    async def _land_released(self, craft: Craft) -> bool:
+        """LAND to a vehicle no longer flown (held or lost); whether it was accepted.  Never raises (its
+        own failsafe is the fallback)."""
         try:
             await self._switch(craft, craft.setpoints.modes.land, ABORT_POLICY)
-            if craft.status is Status.HELD:
-                craft.status = Status.LANDING
         except Exception as exc:
             _log.warning("%s: LAND not acknowledged (%s); its own failsafe takes over", craft.name, exc)
+            return False
+        if craft.status is Status.HELD:
+            craft.status = Status.LANDING
+        return True
+
+    async def _land_lost(self, craft: Craft) -> None:
+        """At the end of the flight: LAND to a lost vehicle, retried for ``[safety] lost_land_retry_s`` (its
+        link may come back, e.g. a stalled autopilot); once accepted, see it land if it reports."""
+        deadline = self.clock.now() + self.mission.safety.lost_land_retry_s
+        while not await self._land_released(craft):
+            if self.clock.now() >= deadline:
+                return
+            await self.ticker.next_tick()
+        self._event(f"{craft.name}: lost, LAND accepted")
+        with contextlib.suppress(FlightError):
+            await self.ticker.wait_until(lambda: craft.link.landed_state is LandedState.ON_GROUND
+                                         or craft.silence_s > SILENT_WHILE_LANDING_S,
+                                         self.options.land_timeout_s, f"{craft.name} to land")
 
     def _lose(self, craft: Craft) -> None:
         """A vehicle whose telemetry stopped: stop its setpoints now (its autopilot's offboard-loss
@@ -178,7 +203,7 @@ class Policies:
             return
         sp = self.loop.sp
         for craft in self.crafts:
-            if craft.status is not Status.CONTROLLED or craft.silence_s > self.options.lost_after_s:
+            if craft.status is not Status.CONTROLLED or not self._fresh_chain(craft.index):
                 continue
             if self._external_mode(craft):
                 continue
@@ -186,6 +211,15 @@ class Policies:
                                          sp[craft.index])
             if reason is not None:
                 self._diverge(craft, reason)
+
+    def _fresh_chain(self, index: int) -> bool:
+        """Vehicle ``index`` and every leader up its chain report fresh telemetry: only then does the watchdog
+        judge it (stale telemetry is the lost-vehicle detection's, and would blame the wrong vehicle)."""
+        while index >= 0:
+            if self.crafts[index].silence_s > WATCH_FRESH_S:
+                return False
+            index = int(self.loop.leader[index])
+        return True
 
     def _external_mode(self, craft: Craft) -> bool:
         """Whether ``craft`` left its offboard mode without the companion commanding it (then released)."""
@@ -211,8 +245,9 @@ class Policies:
 
     def _end_course_early(self, reason: str) -> None:
         self._set_outcome(f"ended early: {reason}")
-        if self._segment is not None:
+        if self._segment is not None:  # no further segment (an approach never chains into the mission)
             self._segment.record = False
+            self._segment.then = None
         self._course_done.set()
 
     def _followers(self, index: int) -> list[Craft]:

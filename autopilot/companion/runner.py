@@ -88,6 +88,7 @@ class Companion(FlightScript, Policies, ControlTick):
         self._commanded: set[int] = set()
         self._seen_offboard: set[int] = set()
         self._released: set[int] = set()
+        self._hold_timers: set[int] = set()
         self._valid_until: dict[int, float] = {}  # mission time of each vehicle's last valid telemetry
         self._invalid: set[int] = set()  # vehicles no longer flown on valid telemetry during the mission
 

@@ -67,7 +67,7 @@ class FlightScript:
     if TYPE_CHECKING:  # policies.py
         async def _release(self, craft: Craft, mode: str | None, status: Status,
                            policy: CommandPolicy | None = None) -> None: ...
-        async def _land_released(self, craft: Craft) -> None: ...
+        async def _land_lost(self, craft: Craft) -> None: ...
         def _spawn(self, coroutine: Awaitable[None]) -> None: ...
         _released: set[int]
 
@@ -88,8 +88,9 @@ class FlightScript:
                                      self.options.healthy_timeout_s, "the vehicles put on hold to answer")
         self.phase = FlightPhase.LAND
         await asyncio.gather(  # nobody is left in the air: the held are landed, the lost told to land
-            self._each(self._finish, [c for c in self.crafts if c.status in (Status.CONTROLLED, Status.HELD)]),
-            self._each(self._land_released, [c for c in self.crafts
+            self._each(self._finish, [c for c in self.crafts if c.status in (Status.CONTROLLED, Status.HELD)
+                                      or (c.status is Status.LANDING and c.index not in self._released)]),
+            self._each(self._land_lost, [c for c in self.crafts
                                              if c.status is Status.LOST and c.index not in self._released]))
         self.phase = FlightPhase.DONE
 
