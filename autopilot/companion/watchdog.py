@@ -58,7 +58,7 @@ class Watchdog:
         axes = 3 if self._quad[i] else 2  # a rover has no altitude reference
         error = float(np.linalg.norm(pos[:axes] - ref_row[REF_POS:REF_POS + axes]))
         if not math.isfinite(error) or error > self.max_error_m:
-            return f"tracking error {error:.1f} m > {self.max_error_m:g} m"
+            return f"tracking error {error:.2f} m > {self.max_error_m:g} m"
         if self._quad[i]:
             reason = self._tilt(t, i, sp_row)
             if reason is not None:

@@ -88,7 +88,7 @@ def test_a_slow_lossy_link_completes_within_10_cm_or_aborts_and_lands(tmp_path, 
     status, peak_kb = wait_with_rusage(process, 200.0)
     assert peak_kb < PEAK_RSS_BOUND_KB
     doc = strict_json(out / "metrics.json")  # written either way
-    vehicles = doc["results"]["ansts"]["vehicles"]
+    vehicles = doc["results"].get("ansts", {}).get("vehicles", {})  # none when it aborted before the mission
     if status == 0:
         assert doc["outcome"] == "completed"
         assert all(vehicles[name]["max_xy_error_after_disturbance_m"] <= 0.10 for name in QUADS)

@@ -89,7 +89,7 @@ async def test_a_diverged_leader_holds_its_followers(tmp_path) -> None:
         result = await flight  # everyone held, then landed
         firmwares = [sitl.server.vehicle(n).firmware for n in ("leader", "f1", "f2")]
         assert all(fw.landed and not fw.armed for fw in firmwares), [(fw.mode, fw.landed) for fw in firmwares]
-    assert result.outcome == "aborted: leader tracking error 4.0 m > 3 m"
+    assert result.outcome == "aborted: leader tracking error 4.00 m > 3 m"
     assert all(companion.craft(n).status is Status.DONE for n in ("leader", "f1", "f2"))
 
 
