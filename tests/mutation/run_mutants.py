@@ -184,7 +184,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("lost-leader-followers-not-held", "autopilot/companion/policies.py",
            "        for other in held:\n            self._hold(other)\n", "", POLICIES),
     Mutant("abort-lands-nobody", "autopilot/companion/policies.py",
-           "for c in self.crafts if c.stream is not None]", "for c in self.crafts if c.stream is None]", POLICIES),
+           "self._abort_one(c) for c in self.crafts)", "self._abort_one(c) for c in self.crafts[:0])", POLICIES),
     Mutant("wait-until-timeout-ignored", "autopilot/companion/ticker.py",
            "if self.clock.now() > deadline:", "if False:", TICKER),
     Mutant("rover-point-ahead-sign", "autopilot/companion/measurement.py",
