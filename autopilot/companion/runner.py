@@ -89,6 +89,7 @@ class Companion(FlightScript, Policies, ControlTick):
         self._seen_offboard: set[int] = set()
         self._released: set[int] = set()
         self._hold_timers: set[int] = set()
+        self._flight_t0 = 0.0  # companion time the flight started
         self._valid_until: dict[int, float] = {}  # mission time of each vehicle's last valid telemetry
         self._invalid: set[int] = set()  # vehicles no longer flown on valid telemetry during the mission
 
@@ -210,12 +211,15 @@ class Companion(FlightScript, Policies, ControlTick):
     def _interrupted_outcome(self, error: BaseException) -> str:
         if isinstance(error, (asyncio.CancelledError, KeyboardInterrupt)):
             t = self._mission_t()
-            return f"interrupted at t = {t:.1f} s" if t is not None else f"interrupted ({self.phase.value})"
+            if t is not None:
+                return f"interrupted at t = {t:.1f} s"
+            return f"interrupted at t = {self.clock.now() - self._flight_t0:.1f} s of the flight ({self.phase.value})"
         return f"aborted: {error}" if isinstance(error, FlightError) else f"aborted: exception {error!r}"
 
     async def _run(self, script_coroutine: Awaitable[None]) -> None:
         """The ticker and ``script_coroutine`` side by side; on any failure or cancellation, abort."""
         self._warm_up()
+        self._flight_t0 = self.clock.now()
         ticker = self.ticker.start()
         failure = self.ticker.failure
         assert failure is not None

@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import io
+import json
 
 import numpy as np
 import pytest
 from companion_helpers import hover_mission, lockstep_flight, with_duration
+from rich.console import Console
 
+from autopilot.companion.cli import _report
 from autopilot.companion.runner import Companion, FlyOptions, Status
 from autopilot.mission import SafetyConfig
 from autopilot.run_report import json_safe, run_metrics
@@ -58,6 +62,12 @@ async def test_a_vehicle_lost_for_a_moment_is_landed_after_the_hold_time(tmp_pat
     assert f1_metrics["valid_until_s"] == pytest.approx(until_s, abs=0.011)
     assert f1_metrics["rms_error_m"]["x"] < 0.05  # over its valid window only: not the hover after its loss
     assert _finite_or_null(json_safe(metrics))
+    out = tmp_path / "report"
+    _report(Console(file=io.StringIO()), result, None, out, plots=False)  # what `fly` prints and writes
+    doc = json.loads((out / "metrics.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert doc["outcome"] == "lost: f1" and doc["valid_until_s"]["f1"] == pytest.approx(until_s)
+    assert doc["results"]["ansts"]["vehicles"]["f1"]["valid_until_s"] == pytest.approx(until_s, abs=0.011)
+    assert any("f1: held 4 s: landing" in event for event in doc["events"])
 
 
 async def test_a_diverged_follower_holds_then_lands_and_the_flight_is_aborted(tmp_path) -> None:
