@@ -9,7 +9,9 @@ import json
 
 import numpy as np
 import pytest
-from companion_helpers import hover_mission, lockstep_flight, with_duration
+from companion_helpers import LOITER, hover_mission, lockstep_flight, with_duration
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 from rich.console import Console
 
 from autopilot.companion.cli import _report
@@ -108,8 +110,16 @@ async def test_an_external_mode_change_releases_the_vehicle(tmp_path) -> None:
     async with lockstep_flight(mission, tmp_path) as (companion, sitl):
         flight = asyncio.create_task(companion.fly())
         await until(companion, lambda: (companion.mission_time or 0.0) > 2.0, "the mission")
-        f1 = sitl.server.vehicle("f1").firmware
-        f1.mode = Mode.AUTO_LOITER  # a pilot's RC switch or another GCS: not the companion
+        vehicle = sitl.server.vehicle("f1")
+        f1 = vehicle.firmware
+        gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.local_port}", source_system=254,
+                                         dialect="common")  # another GCS on its own socket: not the companion
+        try:
+            gcs.mav.command_long_send(vehicle.sysid, 1, mavlink.MAV_CMD_DO_SET_MODE, 0,
+                                      mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, *LOITER, 0, 0, 0, 0)
+            await until(companion, lambda: f1.mode is Mode.AUTO_LOITER, "the GCS's hold", 1.0)
+        finally:
+            gcs.close()
         await until(companion, lambda: companion.craft("f1").stream is None, "f1 released", 2.0)
         assert companion.craft("leader").status is Status.CONTROLLED
         result = await flight
