@@ -187,7 +187,7 @@ async def test_a_persistent_telemetry_bomb_loses_f1_within_half_a_second_and_the
         assert companion.craft("leader").status is Status.CONTROLLED
         assert companion.craft("f2").status is Status.CONTROLLED
         result = await asyncio.wait_for(flight, 60.0)
-    assert result.outcome == "completed"  # follower_lost = "continue"
+    assert result.outcome == "lost: f1"  # follower_lost = "continue": the others flew on; the loss is reported
     assert result.link["f1"]["status"] == "lost" and result.link["f1"]["rejected"]["envelope"] >= 20
     errors = mission_errors(result)
     assert errors["leader"] < HOVER_ERROR_M and errors["f2"] < HOVER_ERROR_M, errors

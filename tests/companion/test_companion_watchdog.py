@@ -112,6 +112,7 @@ async def test_an_external_mode_change_releases_the_vehicle(tmp_path) -> None:
         await until(companion, lambda: (companion.mission_time or 0.0) > 2.0, "the mission")
         vehicle = sitl.server.vehicle("f1")
         f1 = vehicle.firmware
+        f1.access.allowed = (*f1.access.allowed, (254, None))  # an operator's GCS the vehicle obeys
         gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{vehicle.local_port}", source_system=254,
                                          dialect="common")  # another GCS on its own socket: not the companion
         try:
@@ -126,7 +127,8 @@ async def test_an_external_mode_change_releases_the_vehicle(tmp_path) -> None:
     assert result.outcome == "released: f1 (external mode change to AUTO.LOITER)"
     assert result.link["f1"]["status"] == "released"
     assert f1.mode is Mode.AUTO_LOITER  # never commanded again: it is someone else's now
-    assert result.valid_until_s["f1"] is not None and 2.0 <= result.valid_until_s["f1"] < 3.5
+    # The change (at t > 2 s) counts once two consecutive 1 Hz HEARTBEATs report it (link.heartbeats): within 2 s.
+    assert result.valid_until_s["f1"] is not None and 2.0 <= result.valid_until_s["f1"] < 4.2
 
 
 async def test_the_abort_path_never_raises_and_lands_the_others(tmp_path) -> None:
