@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from autopilot.control.loop import M_N, predict_measurements
+from autopilot.control.loop import KIND_QUAD, M_N, predict_measurements
 from autopilot.formation_loop import FormationLoop
 from link import Attitude, LandedState, PositionNed
 
@@ -140,9 +140,27 @@ class ControlTick:
         return vehicle.armed is False and vehicle.landed_state in _NOT_FLYING
 
     def _predict(self) -> np.ndarray:
-        """Each vehicle's measured state carried over its measurement age with the commanded accelerations."""
-        acc = self.loop.cmd_acc
+        """Each vehicle's measured state carried over its measurement age with the accelerations it has."""
+        acc = self._acceleration_flown()
         for c in self.crafts:
             i = c.index
             predict_measurements(self.meas[i:i + 1], acc[i:i + 1], c.measurement_age_s, self._predicted[i:i + 1])
         return self._predicted
+
+    def _acceleration_flown(self) -> np.ndarray:
+        """The commanded accelerations plus the disturbance the controller estimates (``-D̂``, north, east).
+
+        A quad flies ``u + d``, not ``u``: the command holds ``D̂ ≈ -d`` to cancel the disturbance, so
+        predicting with ``u`` alone is off by ``d`` (2.2 m/s² under the paper disturbance): a velocity
+        bias ``d h`` that the stiff position loop absorbs at the usual age but that steps by ``d dt``
+        whenever a lost sample lengthens the age, and the command swings (docs/fly.md).
+        """
+        loop = self.loop
+        acc = loop.cmd_acc.copy()
+        position = loop.position
+        if position.has_estimate:
+            quads = loop.kind == KIND_QUAD
+            state = loop.loops.quads.state[loop.kidx[quads]]
+            for axis, index in enumerate(position.d_hat_index):
+                acc[quads, axis] -= state[:, index]
+        return acc
