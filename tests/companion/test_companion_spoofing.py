@@ -20,6 +20,7 @@ import pytest
 from companion_helpers import hover_mission, lockstep_flight, read_tlog, sent, with_duration
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from autopilot.companion.control_tick import REJECTED_LOST_S
 from autopilot.companion.runner import Companion, FlightPhase, FlightResult, Status
 from sitl.faults import Faults, LinkFaults
 
@@ -183,7 +184,8 @@ async def test_a_persistent_telemetry_bomb_loses_f1_within_half_a_second_and_the
             return f1.status is Status.LOST
 
         await companion.wait_until(bomb, 0.5, "f1 to be lost")
-        assert companion.clock.now() - started <= 0.5
+        # Lost by the rejection rule (0.3 s), well before its silence would lose it (0.5 s).
+        assert companion.clock.now() - started <= REJECTED_LOST_S + 2 * companion.dt
         assert companion.craft("leader").status is Status.CONTROLLED
         assert companion.craft("f2").status is Status.CONTROLLED
         result = await asyncio.wait_for(flight, 60.0)
