@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from .control.registry import get_controller
+from .figure_io import REFERENCE_LABEL, REFERENCE_STYLE, mark_onset, pyplot, save_figure
 from .metrics import VehicleTrace, offset_errors
 
 Runs = dict[str, list[VehicleTrace]]
@@ -27,67 +28,77 @@ def controller_label(name: str) -> str:
         return name
 
 
-def _figure(rows: int, cols: int, size: tuple[float, float] = (11.0, 7.0)) -> tuple[Any, Any, Any]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(rows, cols, figsize=size, squeeze=False)
-    return plt, fig, axes
+def _figure(rows: int, cols: int, size: tuple[float, float] = (11.0, 7.0)) -> tuple[Any, Any]:
+    fig, axes = pyplot().subplots(rows, cols, figsize=size, squeeze=False)
+    return fig, axes
 
 
-def _save(plt: Any, fig: Any, path: Path) -> Path:
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def _length_scale(values: np.ndarray) -> tuple[str, float]:
+    """("mm", 1000) for errors under a metre, else ("m", 1): the unit an error axis is read in."""
+    finite = np.abs(values[np.isfinite(values)])
+    return ("mm", 1000.0) if finite.size == 0 or finite.max() < 1.0 else ("m", 1.0)
+
+
+def _reference(ax: Any, x: np.ndarray, y: np.ndarray, first: bool) -> None:
+    """The reference on top of the flown lines, thin black dashed, one legend entry per panel."""
+    ax.plot(x, y, label=REFERENCE_LABEL if first else "_nolegend_", **REFERENCE_STYLE)
 
 
 def xy_paths(path: Path, runs: Runs) -> Path:
     """XY paths against their references (Figs. 5-8, 20), one panel per controller."""
     controllers = list(runs)
-    plt, fig, axes = _figure(1, len(controllers), (5.0 * len(controllers), 5.0))
+    fig, axes = _figure(1, len(controllers), (5.0 * len(controllers), 5.0))
     for ax, c in zip(axes[0], controllers, strict=True):
         for tr in runs[c]:
-            line, = ax.plot(tr.pos[:, 1], tr.pos[:, 0], lw=1.0, label=tr.name)
-            ax.plot(tr.ref_pos[:, 1], tr.ref_pos[:, 0], "--", lw=0.8, color=line.get_color())
-        ax.set_title(f"{controller_label(c)}: XY (dashed: reference)")
+            ax.plot(tr.pos[:, 1], tr.pos[:, 0], lw=1.4, label=tr.name, zorder=2)
+        for i, tr in enumerate(runs[c]):
+            _reference(ax, tr.ref_pos[:, 1], tr.ref_pos[:, 0], i == 0)
+        ax.set_title(f"{controller_label(c)}: XY paths")
         ax.set_xlabel("east [m]")
         ax.set_ylabel("north [m]")
         ax.axis("equal")
         ax.legend(fontsize=7)
-    return _save(plt, fig, path)
+    return save_figure(fig, path)
 
 
-def tracking(path: Path, controller: str, traces: list[VehicleTrace]) -> Path:
-    """Per-axis tracking of every quad (Figs. 9-14, 17)."""
+def tracking(path: Path, controller: str, traces: list[VehicleTrace], onset_s: float | None = None) -> Path:
+    """Per-axis tracking of every quad (Figs. 9-14, 17), and beside it e = p - p_ref zoomed."""
     quads = [tr for tr in traces if tr.kind == "quad"]
-    plt, fig, axes = _figure(3, 1, (11.0, 8.0))
+    fig, axes = _figure(3, 2, (13.0, 8.5))
     for k, axis in enumerate(("north", "east", "down")):
-        for tr in quads:
-            line, = axes[k, 0].plot(tr.t, tr.pos[:, k], lw=1.0, label=tr.name)
-            axes[k, 0].plot(tr.t, tr.ref_pos[:, k], "--", lw=0.8, color=line.get_color())
-        axes[k, 0].set_ylabel(f"{axis} [m]")
-    axes[0, 0].set_title(f"{controller_label(controller)}: tracking (dashed: reference)")
-    axes[0, 0].legend(fontsize=7)
-    axes[2, 0].set_xlabel("t [s]")
-    return _save(plt, fig, path)
+        pos_ax, err_ax = axes[k, 0], axes[k, 1]
+        unit, scale = _length_scale(np.concatenate([tr.pos[:, k] - tr.ref_pos[:, k] for tr in quads]))
+        for i, tr in enumerate(quads):
+            line, = pos_ax.plot(tr.t, tr.pos[:, k], lw=1.4, label=tr.name, zorder=2)
+            _reference(pos_ax, tr.t, tr.ref_pos[:, k], i == 0)
+            err_ax.plot(tr.t, scale * (tr.pos[:, k] - tr.ref_pos[:, k]), lw=0.9, color=line.get_color(),
+                        label=tr.name)
+        err_ax.axhline(0.0, color="grey", lw=0.5)
+        for ax in (pos_ax, err_ax):
+            mark_onset(ax, onset_s, text=k == 0)
+            ax.set_xlabel("t [s]")
+        pos_ax.set_ylabel(f"{axis} [m]")
+        err_ax.set_ylabel(f"e_{axis} = p - p_ref [{unit}]")
+        pos_ax.legend(fontsize=6, loc="best")
+    axes[0, 0].set_title(f"{controller_label(controller)}: tracking")
+    axes[0, 1].set_title(f"{controller_label(controller)}: tracking error (zoomed)")
+    axes[0, 1].legend(fontsize=7)
+    return save_figure(fig, path)
 
 
 def errors(path: Path, runs: Runs, onset_s: float) -> Path:
-    """|e_xy| over time, one panel per controller, the disturbance onset marked."""
+    """|e_xy| over time in mm (log scale), one panel per controller, the disturbance onset marked."""
     controllers = list(runs)
-    plt, fig, axes = _figure(len(controllers), 1, (11.0, 2.8 * len(controllers)))
+    fig, axes = _figure(len(controllers), 1, (11.0, 2.8 * len(controllers)))
     for ax, c in zip(axes[:, 0], controllers, strict=True):
         for tr in runs[c]:
-            ax.semilogy(tr.t, np.maximum(tr.error_xy, 1e-6), lw=0.9, label=tr.name)
-        ax.axvline(onset_s, color="k", lw=0.6, ls=":")
-        ax.set_ylabel("|e_xy| [m]")
-        ax.set_title(controller_label(c))
+            ax.semilogy(tr.t, 1000.0 * np.maximum(tr.error_xy, 1e-6), lw=0.9, label=tr.name)
+        mark_onset(ax, onset_s)
+        ax.set_ylabel("|e_xy| [mm]")
+        ax.set_xlabel("t [s]")
+        ax.set_title(f"{controller_label(c)}: horizontal tracking error")
         ax.legend(fontsize=7)
-    axes[-1, 0].set_xlabel("t [s]")
-    return _save(plt, fig, path)
+    return save_figure(fig, path)
 
 
 def _estimate_panel(ax: Any, traces: list[VehicleTrace], k: int) -> None:
@@ -97,63 +108,74 @@ def _estimate_panel(ax: Any, traces: list[VehicleTrace], k: int) -> None:
         line, = ax.plot(tr.t, tr.extra["d_hat"][:, k], lw=0.9, label=f"D̂ {tr.name}")
         if "compensation" in tr.extra:
             ax.plot(tr.t, tr.extra["compensation"][:, k], ":", lw=0.9, color=line.get_color(), label=f"D̂ + v {tr.name}")
-    tr0 = next(tr for tr in traces if "disturbance" in tr.extra)
-    ax.plot(tr0.t, -tr0.extra["disturbance"][:, k], "k--", lw=0.8, label="-disturbance")
+    tr0 = next((tr for tr in traces if "disturbance" in tr.extra), None)
+    if tr0 is not None:
+        ax.plot(tr0.t, -tr0.extra["disturbance"][:, k], label="-disturbance (true)", **REFERENCE_STYLE)
 
 
-def adaptive_estimates(path: Path, runs: Runs) -> Path | None:
+def adaptive_estimates(path: Path, runs: Runs, onset_s: float | None = None) -> Path | None:
     """Adaptive estimates against the true disturbance (Figs. 9-14 insets); None without estimates."""
     with_estimates = [c for c in runs if any("d_hat" in tr.extra for tr in runs[c])]
     if not with_estimates:
         return None
-    plt, fig, axes = _figure(len(with_estimates), 2, (11.0, 3.0 * len(with_estimates)))
+    fig, axes = _figure(len(with_estimates), 2, (11.0, 3.0 * len(with_estimates)))
     for row, c in enumerate(with_estimates):
         for k, axis in enumerate(("north", "east")):
-            _estimate_panel(axes[row, k], runs[c], k)
-            axes[row, k].set_title(f"{controller_label(c)}: adaptive estimate, {axis}")
-            axes[row, k].legend(fontsize=7)
-    return _save(plt, fig, path)
+            ax = axes[row, k]
+            _estimate_panel(ax, runs[c], k)
+            mark_onset(ax, onset_s)
+            ax.set_title(f"{controller_label(c)}: adaptive estimate, {axis}")
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(f"{axis} acceleration [m/s²]")
+            ax.legend(fontsize=7)
+    return save_figure(fig, path)
 
 
-def attitude_commands(path: Path, runs: Runs) -> Path:
+def attitude_commands(path: Path, runs: Runs, onset_s: float | None = None) -> Path:
     """Commanded roll and pitch (Figs. 15-16)."""
-    plt, fig, axes = _figure(2, 1, (11.0, 6.0))
+    fig, axes = _figure(2, 1, (11.0, 6.0))
     for c, traces in runs.items():
         for tr in traces:
             if "roll_cmd" in tr.extra:
                 axes[0, 0].plot(tr.t, tr.extra["roll_cmd"], lw=0.7, label=f"{c} {tr.name}")
                 axes[1, 0].plot(tr.t, tr.extra["pitch_cmd"], lw=0.7, label=f"{c} {tr.name}")
-    axes[0, 0].set_ylabel("roll cmd [rad]")
-    axes[1, 0].set_ylabel("pitch cmd [rad]")
-    axes[1, 0].set_xlabel("t [s]")
+    for ax, name in zip(axes[:, 0], ("roll", "pitch"), strict=True):
+        mark_onset(ax, onset_s)
+        ax.set_ylabel(f"{name} cmd [rad]")
+        ax.set_xlabel("t [s]")
+    axes[0, 0].set_title("commanded attitude")
     axes[0, 0].legend(fontsize=6, ncol=3)
-    return _save(plt, fig, path)
+    return save_figure(fig, path)
 
 
-def formation_errors(path: Path, mission_name: str, runs: Runs) -> Path:
+def formation_errors(path: Path, mission_name: str, runs: Runs, onset_s: float | None = None) -> Path:
     """Formation distance errors of every follower to its leader (Fig. 19)."""
-    plt, fig, axes = _figure(1, 1, (11.0, 4.0))
+    fig, axes = _figure(1, 1, (11.0, 4.0))
+    ax = axes[0, 0]
+    series = []
     for c, traces in runs.items():
         by_name = {tr.name: tr for tr in traces}
-        for tr in traces:
-            if tr.follows:
-                axes[0, 0].plot(tr.t, offset_errors(by_name[tr.follows], tr), lw=0.8,
-                                label=f"{c} {tr.follows}-{tr.name}")
-    axes[0, 0].set_ylabel("|offset - desired| [m]")
-    axes[0, 0].set_xlabel("t [s]")
-    axes[0, 0].set_title(f"{mission_name}: formation distance errors")
-    axes[0, 0].legend(fontsize=7, ncol=3)
-    return _save(plt, fig, path)
+        series += [(f"{c} {tr.follows}-{tr.name}", tr.t, offset_errors(by_name[tr.follows], tr))
+                   for tr in traces if tr.follows]
+    unit, scale = _length_scale(np.concatenate([e for _, _, e in series])) if series else ("m", 1.0)
+    for label, t, e in series:
+        ax.plot(t, scale * e, lw=0.8, label=label)
+    mark_onset(ax, onset_s)
+    ax.set_ylabel(f"|offset - desired| [{unit}]")
+    ax.set_xlabel("t [s]")
+    ax.set_title(f"{mission_name}: formation distance errors")
+    ax.legend(fontsize=7, ncol=3)
+    return save_figure(fig, path)
 
 
 def write_plots(out_dir: Path, mission_name: str, runs: Runs, onset_s: float) -> list[Path]:
     """Figures 4-20 equivalents; returns the files written."""
     written = [xy_paths(out_dir / "xy_paths.png", runs)]
-    written += [tracking(out_dir / f"tracking_{c}.png", c, traces) for c, traces in runs.items()]
+    written += [tracking(out_dir / f"tracking_{c}.png", c, traces, onset_s) for c, traces in runs.items()]
     written.append(errors(out_dir / "errors.png", runs, onset_s))
-    estimates = adaptive_estimates(out_dir / "adaptive_estimates.png", runs)
+    estimates = adaptive_estimates(out_dir / "adaptive_estimates.png", runs, onset_s)
     if estimates is not None:
         written.append(estimates)
-    written.append(attitude_commands(out_dir / "attitude_cmd.png", runs))
-    written.append(formation_errors(out_dir / "formation.png", mission_name, runs))
+    written.append(attitude_commands(out_dir / "attitude_cmd.png", runs, onset_s))
+    written.append(formation_errors(out_dir / "formation.png", mission_name, runs, onset_s))
     return written

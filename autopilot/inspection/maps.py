@@ -9,19 +9,55 @@ import shapely
 from shapely.geometry.base import BaseGeometry
 
 from ..control.trajectory import ReferenceSamples
+from ..figure_io import pyplot, save_figure
 from .coverage import CoverageReport, footprint_corners
+from .geodesy import LocalFrame
 from .planner import InspectionPlan
 
 FOOTPRINT_EVERY_S = 2.0
 
 
-def _pyplot():
-    import matplotlib
+def _geodetic_grid(ax, frame: LocalFrame) -> None:
+    """Latitude (right) and longitude (top) axes in degrees about the mission's geodetic origin.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Over a park the NE <-> lat/lon map is affine to well under a millimetre, so the secondary axes
+    use the local degrees per metre of ``frame`` at its origin.
+    """
+    o = frame.origin
+    probe = frame.to_geodetic(np.array([[1000.0, 0.0, 0.0], [0.0, 1000.0, 0.0]]))
+    lat_per_m = (probe[0, 0] - o.lat_deg) / 1000.0
+    lon_per_m = (probe[1, 1] - o.lon_deg) / 1000.0
+    top = ax.secondary_xaxis("top", functions=(lambda e: o.lon_deg + lon_per_m * e,
+                                               lambda lon: (lon - o.lon_deg) / lon_per_m))
+    right = ax.secondary_yaxis("right", functions=(lambda n: o.lat_deg + lat_per_m * n,
+                                                   lambda lat: (lat - o.lat_deg) / lat_per_m))
+    top.set_xlabel("longitude [°]", fontsize=8)
+    right.set_ylabel("latitude [°]", fontsize=8)
+    for sec in (top, right):
+        sec.tick_params(labelsize=7)
+    top.xaxis.set_major_formatter(_degrees())
+    right.yaxis.set_major_formatter(_degrees())
+    ax.grid(True, color="#bbbbbb", lw=0.4, alpha=0.6)
 
-    return plt
+
+def _degrees():
+    from matplotlib.ticker import FuncFormatter
+
+    return FuncFormatter(lambda v, _pos: f"{v:.5f}°")
+
+
+def _scale_bar_and_north(ax) -> None:
+    """A scale bar (a round length near a fifth of the view) and a north arrow, bottom left / top left."""
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    x0, x1 = ax.get_xlim()
+    span = abs(x1 - x0) / 5.0
+    length = float(10 ** np.floor(np.log10(span)))
+    length *= 5.0 if span >= 5 * length else 2.0 if span >= 2 * length else 1.0
+    ax.add_artist(AnchoredSizeBar(ax.transData, length, f"{length:g} m", "lower left", pad=0.4,
+                                  frameon=True, size_vertical=0.0, color="k", fontproperties={"size": 7}))
+    ax.annotate("N", xy=(0.05, 0.95), xytext=(0.05, 0.85), xycoords="axes fraction", ha="center", va="center",
+                fontsize=9, fontweight="bold", arrowprops={"arrowstyle": "-|>", "color": "k", "lw": 1.2})
 
 
 def _draw_geometry(ax, geometry: BaseGeometry, **style) -> None:
@@ -53,18 +89,17 @@ def _draw_site(ax, plan: InspectionPlan) -> None:
     ax.set_aspect("equal")
 
 
-def _save(plt, fig, ax, path: Path) -> Path:
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+def _save(plan: InspectionPlan, fig, ax, path: Path) -> Path:
+    ax.legend(fontsize=7, loc="upper right")
+    ax.autoscale_view()
+    _geodetic_grid(ax, plan.frame)
+    _scale_bar_and_north(ax)
+    return save_figure(fig, path)
 
 
 def write_plan_map(path: Path, plan: InspectionPlan, refs: dict[str, ReferenceSamples], title: str) -> Path:
     """Park, trenches, geofence, every planned path and the quads' camera footprints."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9.0, 8.0))
+    fig, ax = pyplot().subplots(figsize=(9.0, 8.0))
     _draw_site(ax, plan)
     for name, ref in refs.items():
         line, = ax.plot(ref.pos[:, 1], ref.pos[:, 0], lw=1.0, label=name)
@@ -76,14 +111,13 @@ def write_plan_map(path: Path, plan: InspectionPlan, refs: dict[str, ReferenceSa
     waypoints = plan.paths[plan.leader].waypoints
     ax.plot(waypoints[:, 1], waypoints[:, 0], "k.", ms=5, label=f"{plan.leader} waypoints")
     ax.set_title(f"{title}: plan (footprints every {FOOTPRINT_EVERY_S:g} s)")
-    return _save(plt, fig, ax, path)
+    return _save(plan, fig, ax, path)
 
 
 def write_coverage_map(path: Path, plan: InspectionPlan, report: CoverageReport,
                        tracks: dict[str, np.ndarray], title: str) -> Path:
     """Imaged area, the gaps left in the rows and the flown (north, east) tracks."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9.0, 8.0))
+    fig, ax = pyplot().subplots(figsize=(9.0, 8.0))
     _draw_site(ax, plan)
     _draw_geometry(ax, report.imaged, facecolor="#2ecc71", alpha=0.25, lw=0)
     for row in plan.park.rows:
@@ -91,4 +125,4 @@ def write_coverage_map(path: Path, plan: InspectionPlan, report: CoverageReport,
     for name, ne in tracks.items():
         ax.plot(ne[:, 1], ne[:, 0], lw=0.9, label=name)
     ax.set_title(f"{title}: {report.fraction:.2%} of the panel area imaged, {len(report.gaps)} gaps (red)")
-    return _save(plt, fig, ax, path)
+    return _save(plan, fig, ax, path)
