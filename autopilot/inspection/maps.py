@@ -48,7 +48,7 @@ def _degrees():
 
 def _scale_bar_and_north(ax) -> None:
     """A scale bar (a round length near a fifth of the view) and a north arrow, bottom left / top left."""
-    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # type: ignore[import-untyped]
 
     x0, x1 = ax.get_xlim()
     span = abs(x1 - x0) / 5.0
