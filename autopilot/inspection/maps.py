@@ -90,7 +90,7 @@ def _draw_site(ax, plan: InspectionPlan) -> None:
 
 
 def _save(plan: InspectionPlan, fig, ax, path: Path) -> Path:
-    ax.legend(fontsize=7, loc="upper right")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=4)
     ax.autoscale_view()
     _geodetic_grid(ax, plan.frame)
     _scale_bar_and_north(ax)
