@@ -4,6 +4,9 @@ Input is, per controller, a list of ``VehicleTrace`` (see autopilot.metrics).  O
 trace may carry in ``extra``: ``d_hat`` (n, 2) adaptive estimates, ``compensation`` (n, 2) D̂ plus
 the super-twisting integral, ``disturbance`` (n, 2) the true acceleration disturbance,
 ``roll_cmd``/``pitch_cmd`` (n,), ``thrust_cmd`` (n,).
+
+Every axis is labelled with its unit; references are drawn thin black dashed on top of the flown
+lines with one "reference" legend entry; every time plot marks the disturbance onset.
 """
 
 from __future__ import annotations
@@ -136,7 +139,7 @@ def attitude_commands(path: Path, runs: Runs, onset_s: float | None = None) -> P
     fig, axes = _figure(2, 1, (11.0, 6.0))
     for c, traces in runs.items():
         for tr in traces:
-            if "roll_cmd" in tr.extra:
+            if "roll_cmd" in tr.extra and tr.kind == "quad":  # a rover commands no attitude
                 axes[0, 0].plot(tr.t, tr.extra["roll_cmd"], lw=0.7, label=f"{c} {tr.name}")
                 axes[1, 0].plot(tr.t, tr.extra["pitch_cmd"], lw=0.7, label=f"{c} {tr.name}")
     for ax, name in zip(axes[:, 0], ("roll", "pitch"), strict=True):
