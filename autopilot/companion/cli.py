@@ -78,6 +78,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--signing-key", metavar="FILE", default=None,
                    help="MAVLink 2 signing key file (64 hex digits, or a passphrase hashed with SHA-256): sign "
                         f"everything, accept only signed packets (default: ${KEY_FILE_ENV}; docs/safety.md)")
+    p.add_argument("--preflight", action="store_true",
+                   help="connect and check every vehicle without arming: print a checklist, exit 0 if all pass")
 
 
 @dataclass(frozen=True)
@@ -160,6 +162,9 @@ def run(args: argparse.Namespace) -> int:
     key = signing_key(getattr(args, "signing_key", None))
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    if getattr(args, "preflight", False):
+        from .preflight_cli import run_preflight_cli
+        return run_preflight_cli(mission, options, endpoints, bundled, out, key, console)
     if options.gains == "paper" and options.rate_hz < PAPER_GAINS_MIN_RATE_HZ:
         console.print(f"note: the paper gain set is a 1 kHz design and diverges at {options.rate_hz:g} Hz "
                       "(docs/control.md); --gains tuned flies the companion's set", style="yellow")
