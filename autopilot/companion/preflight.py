@@ -9,6 +9,7 @@ Nothing here arms, switches modes or sends setpoints.  ``run_preflight`` returns
 
 from __future__ import annotations
 
+import asyncio
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -242,7 +243,8 @@ async def _vehicle_items(companion: Companion, craft: Craft) -> list[Item]:
 
 async def checklist(companion: Companion) -> list[Item]:
     """Every item, vehicle by vehicle, then the start geometry (only when every vehicle answered)."""
-    failed = [item for craft in companion.crafts if (item := await _connect(companion, craft)) is not None]
+    answers = await asyncio.gather(*(_connect(companion, craft) for craft in companion.crafts))
+    failed = [item for item in answers if item is not None]
     if failed:
         return failed
     items = [item for craft in companion.crafts for item in await _vehicle_items(companion, craft)]
