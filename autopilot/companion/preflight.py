@@ -249,7 +249,7 @@ async def checklist(companion: Companion) -> list[Item]:
         return failed
     items = [item for craft in companion.crafts for item in await _vehicle_items(companion, craft)]
     if not all(i.ok for i in items):
-        return items
+        return [*items, _item("", "start geometry", False, "not checked", "fix the items above first")]
     try:
         if not companion._origins_known:
             companion._align_origins()  # the flight's origin alignment
@@ -277,7 +277,7 @@ def render(items: list[Item]) -> list[str]:
         mark = "✔" if item.ok else "✘"
         who = item.vehicle or "formation"
         fix = f"  → fix: {item.fix}" if item.fix else ""
-        lines.append(f"{mark} {who:<10} {item.name:<22} {item.detail}{fix}")
+        lines.append(f"{mark} {who:<10} {item.name:<24} {item.detail}{fix}")
     passed = sum(i.ok for i in items)
     lines.append(f"preflight: {passed}/{len(items)} passed" + ("" if passed == len(items) else " — not ready to fly"))
     return lines

@@ -37,7 +37,7 @@ async def test_com_of_loss_t_zero_fails_with_its_fix(tmp_path) -> None:
         assert sitl.server.vehicles[1].firmware.params.set("COM_OF_LOSS_T", 0.0)
         items = await run_preflight(companion)
     failed = [i for i in items if not i.ok]
-    assert [(i.vehicle, i.name) for i in failed] == [("f1", "COM_OF_LOSS_T")], render(items)
+    assert [(i.vehicle, i.name) for i in failed] == [("f1", "COM_OF_LOSS_T"), ("", "start geometry")], render(items)
     assert failed[0].fix == "param set COM_OF_LOSS_T 0.5"
     assert "param set COM_OF_LOSS_T 0.5" in "\n".join(render(items))
     assert all(c.vehicle is not None and c.vehicle.armed is False for c in companion.crafts)
