@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.control.formation import REF_POS
 from autopilot.control.loop import M_POS
 from autopilot.mission import start_positions
 from link import LinkError, LinkTimeout, MAVLinkMessage, UnsupportedVehicle, Vehicle, mavlink
@@ -23,7 +24,7 @@ from link import LinkError, LinkTimeout, MAVLinkMessage, UnsupportedVehicle, Veh
 from .craft import Craft
 from .errors import FlightError
 from .flight_modes import GUID_OPTIONS_THRUST_AS_THRUST, flight_modes
-from .paths import PathError, approach_plan, check_separation, rest_state
+from .paths import PathError, approach_plan, check_separation, rest_state, start_slots
 from .runner import Companion
 from .vehicle_params import read_param
 
@@ -33,6 +34,7 @@ MAX_RTT_S = 0.05
 MIN_BATTERY_PCT = 50
 HOVER_TOLERANCE = 0.1  # |MPC_THR_HOVER - the mission's hover thrust|
 START_TOLERANCE_M = 1.0  # the leader within this of the mission start, north and east
+SLOT_TOLERANCE_M = 3.0  # every follower within this of its start slot, north and east
 HEALTH_SENSORS = (("gyro", mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO), ("accel", mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL),
                   ("ahrs", mavlink.MAV_SYS_STATUS_AHRS))
 QUAD_TYPES = {mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_TYPE_HEXAROTOR, mavlink.MAV_TYPE_OCTOROTOR}
@@ -194,6 +196,7 @@ def geometry_items(companion: Companion) -> list[Item]:
     items = [_item(leader.name, "at start", off <= START_TOLERANCE_M,
                    f"{off:.2f} m from the mission start (<= {START_TOLERANCE_M:g} m)",
                    f"place {leader.name} below the mission start ({start[0]:g}, {start[1]:g}) N/E")]
+    items += slot_items(companion)
     starts = np.stack([rest_state(row) for row in companion.meas])
     try:
         tables, duration = approach_plan(companion.loop, starts, companion.mission.fly.approach_speed_mps,
@@ -202,6 +205,21 @@ def geometry_items(companion: Companion) -> list[Item]:
     except PathError as exc:
         return [*items, _item("", "approach", False, str(exc), "place the vehicles nearer their slots")]
     return [*items, _item("", "approach", True, f"{duration:.1f} s, paths separated", "")]
+
+
+def slot_items(companion: Companion) -> list[Item]:
+    """Followers near their start slots (horizontally: a grounded quad climbs to its slot)."""
+    slots = start_slots(companion.loop)
+    items = []
+    for craft in companion.crafts:
+        if int(companion.loop.leader[craft.index]) < 0:
+            continue
+        d = companion.meas[craft.index, M_POS:M_POS + 2] - slots[craft.index, REF_POS:REF_POS + 2]
+        off = math.hypot(float(d[0]), float(d[1]))
+        items.append(_item(craft.name, "near slot", off <= SLOT_TOLERANCE_M,
+                           f"{off:.2f} m from its start slot (<= {SLOT_TOLERANCE_M:g} m)",
+                           f"place {craft.name} below its slot (its offset from its leader)"))
+    return items
 
 
 # --- the run ---------------------------------------------------------------------------------------
