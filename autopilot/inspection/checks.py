@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from ..control.trajectory import ReferenceSamples
+from ..control.trajectory import ReferenceSamples, WaypointPath
 from ..mission import Mission, MissionError
 from .coverage import CoverageReport, track_coverage
 from .path import slot_reference
@@ -38,6 +38,8 @@ class PlanSummary:
     rows: int | None = None
     rows_covered: int | None = None  # rows imaged to at least min_coverage
     coverage: CoverageReport | None = None
+    warnings: tuple[str, ...] = ()  # printed as `warning:` lines; the check still passes (exit 0)
+    segments: tuple[tuple[str, int, float, float], ...] = ()  # waypoint paths: vehicle, segment, m, s
 
 
 def nominal_references(mission: Mission, t: np.ndarray) -> dict[str, ReferenceSamples]:
@@ -77,6 +79,48 @@ def airframe_accel_mps2(mission: Mission) -> float:
     g = mission.airframe.gravity
     thrust_max = mission.limits.thrust_max_normalized * mission.airframe.thrust_to_weight * g
     return min(g * math.tan(mission.limits.tilt_max), math.sqrt(max(thrust_max**2 - g * g, 0.0)))
+
+
+def waypoint_paths(mission: Mission) -> dict[str, WaypointPath]:
+    """The vehicles that fly a waypoint path of their own (a non-inspection mission's leaders)."""
+    if mission.inspection is not None:
+        return {}
+    paths = {v.name: mission.trajectory_for(v) for v in mission.vehicles}
+    return {name: p for name, p in paths.items() if isinstance(p, WaypointPath)}
+
+
+def segment_timing(paths: dict[str, WaypointPath]) -> tuple[tuple[str, int, float, float], ...]:
+    """Each waypoint segment's length (m) and time (s): length x 1.875 / speed_mps (the speed is the peak)."""
+    rows = []
+    for name, path in paths.items():
+        lengths = np.linalg.norm(np.diff(path.points, axis=0), axis=1)
+        rows += [(name, k + 1, float(lengths[k]), float(dt)) for k, dt in enumerate(np.diff(path.times))]
+    return tuple(rows)
+
+
+def plan_warnings(mission: Mission, refs: dict[str, ReferenceSamples]) -> tuple[str, ...]:
+    """What flies, but probably not as meant: a path cut short by duration_s, a reference beyond the airframe."""
+    out = [f"duration_s: {mission.duration_s:g} s ends before {name}'s waypoint path ({path.duration:.1f} s); "
+           f"the rest of the path is not flown"
+           for name, path in waypoint_paths(mission).items() if mission.duration_s < path.duration - TOLERANCE]
+    capability = airframe_accel_mps2(mission)
+    g = mission.airframe.gravity
+    climb = mission.limits.thrust_max_normalized * mission.airframe.thrust_to_weight * g - g
+    for v in mission.vehicles:
+        if v.type != "quad":
+            continue
+        ref = refs[v.name]
+        horizontal = np.hypot(ref.acc[:, 0], ref.acc[:, 1])
+        up = -ref.acc[:, 2]
+        for what, values, limit, source in (
+            ("horizontal acceleration", horizontal, capability, "[limits] tilt_max and thrust"),
+            ("upward acceleration", up, climb, "[limits] thrust_max_normalized x [airframe] thrust_to_weight"),
+        ):
+            i = int(np.argmax(values))
+            if values[i] > limit * (1.0 + TOLERANCE):
+                out.append(f"{v.name}: planned {what} reaches {values[i]:.2f} m/s^2 at t = {ref.t[i]:.1f} s, more "
+                           f"than the {limit:.2f} m/s^2 the airframe can hold ({source}); slow the path down")
+    return tuple(out)
 
 
 def _check_vehicle_limits(mission: Mission, cfg: InspectionConfig) -> None:
@@ -150,7 +194,8 @@ def check_mission(mission: Mission) -> PlanSummary:
     cfg = mission.inspection
     if cfg is None:
         separation = _min_separation(mission, refs, DEFAULT_MIN_SEPARATION_M, "vehicles")
-        return PlanSummary(mission.name, mission.duration_s, distance, separation)
+        return PlanSummary(mission.name, mission.duration_s, distance, separation,
+                           warnings=plan_warnings(mission, refs), segments=segment_timing(waypoint_paths(mission)))
     plan = mission.inspection_plan
     if mission.duration_s < plan.duration_s:
         raise _fail(mission, f"duration_s: {mission.duration_s:g} s ends before the plan ({plan.duration_s:.1f} s); "
@@ -167,4 +212,4 @@ def check_mission(mission: Mission) -> PlanSummary:
                              f"panels (row {worst + 1}: {report.per_row[worst]:.1%}), less than {cfg.min_coverage:.0%}")
     return PlanSummary(mission.name, mission.duration_s, distance, separation, passes=plan.passes,
                        rows=len(plan.park.rows), rows_covered=sum(f >= cfg.min_coverage for f in report.per_row),
-                       coverage=report)
+                       coverage=report, warnings=plan_warnings(mission, refs))

@@ -46,13 +46,31 @@ def summary_table(summary: PlanSummary) -> Table:
     return table
 
 
+def segment_table(summary: PlanSummary) -> Table:
+    """Waypoint segments: length and time (length x 1.875 / speed_mps; speed_mps is the peak speed)."""
+    table = Table(title=f"{summary.name}: waypoint segments")
+    for column in ("vehicle", "segment", "length", "time"):
+        table.add_column(column, justify="left" if column == "vehicle" else "right")
+    for name, k, length, dt in summary.segments:
+        table.add_row(name, str(k), f"{length:.1f} m", f"{dt:.1f} s")
+    return table
+
+
+def print_summary(console: Console, summary: PlanSummary) -> None:
+    console.print(summary_table(summary))
+    if summary.segments:
+        console.print(segment_table(summary))
+    for warning in summary.warnings:
+        console.print(f"warning: {warning}", markup=False, highlight=False, soft_wrap=True)
+
+
 def run(args: argparse.Namespace) -> int:
     console = Console()
     mission = load_mission(args.mission)
     summary = check_mission(mission)
     if args.action == "check":
-        console.print(summary_table(summary))
-        console.print(f"{args.mission}: ok")
+        print_summary(console, summary)
+        console.print(f"{args.mission}: ok" + (f" ({len(summary.warnings)} warnings)" if summary.warnings else ""))
         return 0
     if mission.inspection is None:
         raise MissionError(f"{mission.source}: inspection: `mission plan` needs an [inspection] section")
@@ -63,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     geojson = out / "plan.geojson"
     geojson.write_text(json.dumps(plan_geojson(mission, refs)) + "\n", encoding="utf-8")
     written += [geojson, write_plan_map(out / "plan.png", mission.inspection_plan, refs, mission.name)]
-    console.print(summary_table(summary))
+    print_summary(console, summary)
     for path in written:
         console.print(f"wrote {path}")
     return 0
