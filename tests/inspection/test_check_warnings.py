@@ -60,7 +60,7 @@ def test_cli_prints_warning_lines_and_exits_0(tmp_path: Path, capsys: pytest.Cap
     out = capsys.readouterr().out
     lines = [line for line in out.splitlines() if line.startswith("warning: ")]
     assert len(lines) == 2
-    assert "waypoint segments" in out and "(2 \nwarnings)" in out.replace("(2 warnings)", "(2 \nwarnings)")
+    assert "waypoint segments" in out and "ok (2" in out
 
 
 def test_paper_mission_has_no_warnings() -> None:
