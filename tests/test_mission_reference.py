@@ -51,3 +51,10 @@ def test_every_row_has_a_description() -> None:
 def test_main_prints_the_reference(capsys) -> None:
     assert ref.main([]) == 0
     assert capsys.readouterr().out == ref.generate()
+
+
+def test_formation_mission_reference_prints_it(capsys) -> None:
+    from autopilot.cli import main
+
+    assert main(["mission", "reference"]) == 0
+    assert capsys.readouterr().out == ref.generate()

@@ -28,6 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     plan = sub.add_parser("plan", help="write .plan files, GeoJSON and a map of an inspection mission")
     plan.add_argument("mission", help="mission file (TOML)")
     plan.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    reference = sub.add_parser("reference", help="print the mission file key reference (Markdown)")
+    reference.add_argument("--write", action="store_true", help="update docs/missions.md between its markers")
 
 
 def summary_table(summary: PlanSummary) -> Table:
@@ -65,6 +67,10 @@ def print_summary(console: Console, summary: PlanSummary) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.action == "reference":
+        from .. import mission_reference
+
+        return mission_reference.main(["--write"] if args.write else [])
     console = Console()
     mission = load_mission(args.mission)
     summary = check_mission(mission)
