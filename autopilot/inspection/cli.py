@@ -40,7 +40,7 @@ def summary_table(summary: PlanSummary) -> Table:
     for name, distance in summary.distance_m.items():
         table.add_row(f"distance {name}", f"{distance:.1f} m")
     sep, a, b, t = summary.min_separation
-    table.add_row("closest approach", f"{sep:.2f} m ({a}-{b} at {t:.1f} s)")
+    table.add_row("closest approach", f"{sep:.2f} m ({a}-{b} at {t:.1f} s)" if a else "— (one vehicle)")
     if summary.coverage is not None:
         table.add_row("passes", str(summary.passes) if summary.passes else "from leader_path_file")
         table.add_row("rows covered", f"{summary.rows_covered} of {summary.rows}")
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     summary = check_mission(mission)
     if args.action == "check":
         print_summary(console, summary)
-        console.print(f"{args.mission}: ok" + (f" ({len(summary.warnings)} warnings)" if summary.warnings else ""))
+        n = len(summary.warnings)
+        console.print(f"{args.mission}: ok" + (f" ({n} warning{'s' if n > 1 else ''})" if n else ""))
         return 0
     if mission.inspection is None:
         raise MissionError(f"{mission.source}: inspection: `mission plan` needs an [inspection] section")
