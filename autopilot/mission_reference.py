@@ -54,7 +54,7 @@ DOCS = {
     "TrajectoryConfig.yaw_rate_radps": "spiral: heading rate", "TrajectoryConfig.waypoints_ned_m":
     "waypoints: the points after start_ned_m (NED), at least one", "TrajectoryConfig.speed_mps":
     "waypoints: peak speed of each segment; a segment takes length x 1.875 / speed_mps",
-    "VehicleConfig.name": "letters, digits, '-' or '_'; unique", "VehicleConfig.type": "airframe",
+    "VehicleConfig.name": "letters, digits, '-' or '_'; unique", "VehicleConfig.type": "quadrotor or ground rover",
     "VehicleConfig.start_yaw_rad": "heading at the start", "ReportConfig.at_s": "times of the report's snapshots",
     "ReportConfig.settle_band_m": "settling band of the report's settle times",
     "FlyConfig.finish": "what the vehicles do at the end", "PlantConfig.a_scale": "plant's a1..a5 x this",
