@@ -28,6 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     plan = sub.add_parser("plan", help="write .plan files, GeoJSON and a map of an inspection mission")
     plan.add_argument("mission", help="mission file (TOML)")
     plan.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    reference = sub.add_parser("reference", help="print the mission file key reference (Markdown)")
+    reference.add_argument("--write", action="store_true", help="update docs/missions.md between its markers")
 
 
 def summary_table(summary: PlanSummary) -> Table:
@@ -38,7 +40,7 @@ def summary_table(summary: PlanSummary) -> Table:
     for name, distance in summary.distance_m.items():
         table.add_row(f"distance {name}", f"{distance:.1f} m")
     sep, a, b, t = summary.min_separation
-    table.add_row("closest approach", f"{sep:.2f} m ({a}-{b} at {t:.1f} s)")
+    table.add_row("closest approach", f"{sep:.2f} m ({a}-{b} at {t:.1f} s)" if a else "— (one vehicle)")
     if summary.coverage is not None:
         table.add_row("passes", str(summary.passes) if summary.passes else "from leader_path_file")
         table.add_row("rows covered", f"{summary.rows_covered} of {summary.rows}")
@@ -46,13 +48,36 @@ def summary_table(summary: PlanSummary) -> Table:
     return table
 
 
+def segment_table(summary: PlanSummary) -> Table:
+    """Waypoint segments: length and time (length x 1.875 / speed_mps; speed_mps is the peak speed)."""
+    table = Table(title=f"{summary.name}: waypoint segments")
+    for column in ("vehicle", "segment", "length", "time"):
+        table.add_column(column, justify="left" if column == "vehicle" else "right")
+    for name, k, length, dt in summary.segments:
+        table.add_row(name, str(k), f"{length:.1f} m", f"{dt:.1f} s")
+    return table
+
+
+def print_summary(console: Console, summary: PlanSummary) -> None:
+    console.print(summary_table(summary))
+    if summary.segments:
+        console.print(segment_table(summary))
+    for warning in summary.warnings:
+        console.print(f"warning: {warning}", markup=False, highlight=False, soft_wrap=True)
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.action == "reference":
+        from .. import mission_reference
+
+        return mission_reference.main(["--write"] if args.write else [])
     console = Console()
     mission = load_mission(args.mission)
     summary = check_mission(mission)
     if args.action == "check":
-        console.print(summary_table(summary))
-        console.print(f"{args.mission}: ok")
+        print_summary(console, summary)
+        n = len(summary.warnings)
+        console.print(f"{args.mission}: ok" + (f" ({n} warning{'s' if n > 1 else ''})" if n else ""))
         return 0
     if mission.inspection is None:
         raise MissionError(f"{mission.source}: inspection: `mission plan` needs an [inspection] section")
@@ -63,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
     geojson = out / "plan.geojson"
     geojson.write_text(json.dumps(plan_geojson(mission, refs)) + "\n", encoding="utf-8")
     written += [geojson, write_plan_map(out / "plan.png", mission.inspection_plan, refs, mission.name)]
-    console.print(summary_table(summary))
+    print_summary(console, summary)
     for path in written:
         console.print(f"wrote {path}")
     return 0
