@@ -22,6 +22,7 @@ from sitl import kernel as K
 from .errors import UserError
 from .metrics import VehicleTrace
 from .mission import Mission, load_mission
+from .output_dir import run_dir
 from .report import print_report
 from .run_report import run_metrics, write_run
 
@@ -85,7 +86,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--delay-ms", type=float, default=0.0, metavar="MS", help="link delay of state and setpoints")
     p.add_argument("--compensate-delay", action="store_true",
                    help="predict each measured state forward over the delay (as `fly` does)")
-    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: a new out/<mission>-<UTC time>/, out/latest points at it)")
     p.add_argument("--seed", type=int, help="random seed (default: the mission's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
 
@@ -111,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
                       f"delay {res.delay_ms:g} ms")
     extra = {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
              "delay_compensation": args.compensate_delay}
-    write_run(console, args.out, mission, runs, results, extra, plots=not args.no_plots)
-    console.print(f"wrote {args.out / 'metrics.json'}")
+    out = run_dir(mission.name, args.out)
+    write_run(console, out, mission, runs, results, extra, plots=not args.no_plots)
+    console.print(f"wrote {out / 'metrics.json'}")
     return 0

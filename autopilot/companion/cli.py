@@ -19,7 +19,7 @@ import logging
 import os
 import signal
 from collections.abc import AsyncIterator, Coroutine
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,11 +31,13 @@ from rich.table import Table
 from autopilot.control.registry import controller_names
 from autopilot.errors import UserError
 from autopilot.mission import Mission, load_mission
+from autopilot.output_dir import run_dir
 from autopilot.report import print_report, write_metrics
 from autopilot.run_report import json_safe, run_metrics, write_run
 from link.signing import KEY_FILE_ENV, SigningKeyError, read_key_file
 
 from .clock import Clock, RealTimeClock
+from .craft import Target
 from .errors import FlightError
 from .live import LiveView
 from .runner import Companion, FlightResult, FlyOptions, LoopTiming
@@ -73,7 +75,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="bundled SITL: seed of the link faults' random draws (default: the mission's seed)")
     p.add_argument("--no-delay-compensation", action="store_true",
                    help="use telemetry as it arrives (no prediction over its age)")
-    p.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output folder (default: a new out/<mission>-<UTC time>/, out/latest points at it)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--signing-key", metavar="FILE", default=None,
                    help="MAVLink 2 signing key file (64 hex digits, or a passphrase hashed with SHA-256): sign "
@@ -158,17 +161,18 @@ def run(args: argparse.Namespace) -> int:
     options = fly_options(args, mission)
     bundled = _check(args, endpoints)
     key = signing_key(getattr(args, "signing_key", None))
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = run_dir(mission.name, args.out)
     if options.gains == "paper" and options.rate_hz < PAPER_GAINS_MIN_RATE_HZ:
         console.print(f"note: the paper gain set is a 1 kHz design and diverges at {options.rate_hz:g} Hz "
                       "(docs/control.md); --gains tuned flies the companion's set", style="yellow")
     flight = _Flight()
     code = _run_flight(flight, _fly(mission, options, endpoints, bundled, out, console, flight, key))
+    if code in (130, 143):
+        _print_abort_commands(flight)
     result = flight.result()
     try:
         if result is not None:
-            _report(console, result, bundled, out, plots=not args.no_plots)
+            _report(console, result, bundled, out, plots=not args.no_plots, tlogs=flight.tlogs)
         else:
             _write_bare_metrics(console, out, mission, "aborted: nothing was flown")
     except Exception:  # the exit status still says how the flight ended
@@ -184,6 +188,7 @@ class _Flight:
     """The companion of a flight, kept so the report is written after every ending."""
 
     companion: Companion | None = None
+    tlogs: list[Path] = field(default_factory=list)  # the .tlog files this run opened
 
     def result(self) -> FlightResult | None:
         if self.companion is None:
@@ -224,7 +229,7 @@ async def _fly(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpo
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGTERM, task.cancel)
     try:
-        async with _vehicles(mission, options, endpoints, bundled, out, signing_key) as companion:
+        async with _vehicles(mission, options, endpoints, bundled, out, signing_key, flight) as companion:
             flight.companion = companion
             view = loop.create_task(LiveView(companion, console).run()) if console.is_terminal else None
             try:
@@ -240,11 +245,13 @@ async def _fly(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpo
 @contextlib.asynccontextmanager
 async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, Endpoint],
                     bundled: BundledSettings | None, out: Path,
-                    signing_key: bytes | None = None) -> AsyncIterator[Companion]:
+                    signing_key: bytes | None = None, flight: _Flight | None = None) -> AsyncIterator[Companion]:
     """A companion for the vehicles at ``endpoints``, or for bundled SITL vehicles."""
+    flight = flight or _Flight()
     if bundled is None:
         clock: Clock = RealTimeClock()
         async with open_targets(endpoints, out, lambda: clock.unix_epoch_s + clock.now(), signing_key) as targets:
+            flight.tlogs = _tlog_paths(out, targets)
             yield Companion(mission, targets, clock, options)
         return
     from .bundled import bundled_vehicles  # imports the SITL only when it is flown
@@ -253,7 +260,24 @@ async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, 
                                 lockstep=bundled.lockstep, speedup=bundled.speedup, latency_s=bundled.latency_s,
                                 loss=bundled.loss, jitter_s=bundled.jitter_s, duplicate=bundled.duplicate,
                                 reorder=bundled.reorder, seed=bundled.seed, signing_key=signing_key) as sitl:
+        flight.tlogs = _tlog_paths(out, sitl.targets)
         yield sitl.companion(mission, options)
+
+
+def _tlog_paths(out: Path, targets: list[Target]) -> list[Path]:
+    """The .tlog of each connection (``targets.open_targets``, ``bundled``: ``<names sharing it>.tlog``)."""
+    names: dict[int, list[str]] = {}
+    for t in targets:
+        names.setdefault(id(t.connection), []).append(t.name)
+    return [out / f"{'+'.join(group)}.tlog" for group in names.values()]
+
+
+def _print_abort_commands(flight: _Flight) -> None:
+    """After Ctrl-C / SIGTERM: per vehicle, what was commanded on the way out and what came back."""
+    commands = flight.companion.abort_commands if flight.companion is not None else ()
+    errors = Console(stderr=True)
+    for line in commands or ("no vehicle was flown: nothing commanded",):
+        errors.print(f"  {line}", markup=False, highlight=False, soft_wrap=True)
 
 
 def _timing_summary(timing: LoopTiming) -> dict[str, float | int]:
@@ -273,7 +297,8 @@ def _write_bare_metrics(console: Console, out: Path, mission: Mission, outcome: 
     console.print(f"{mission.name}: {outcome} before the mission started: wrote {out / 'metrics.json'}")
 
 
-def _report(console: Console, result: FlightResult, bundled: BundledSettings | None, out: Path, plots: bool) -> None:
+def _report(console: Console, result: FlightResult, bundled: BundledSettings | None, out: Path, plots: bool,
+            tlogs: list[Path]) -> None:
     """The report of any ending: console tables, metrics.json (finite or null) and the plots."""
     mission = result.mission
     timing = _timing_summary(result.timing)
@@ -301,7 +326,7 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
                   f"{'on' if result.delay_compensation else 'off'}")
     write_run(console, out, mission, {result.controller: result.traces}, results,
               _metrics_extra(result, bundled, source, timing), plots=plots)
-    console.print(f"wrote {out / 'metrics.json'} and {len(list(out.glob('*.tlog')))} .tlog files")
+    console.print(f"wrote {out / 'metrics.json'} and {len([p for p in tlogs if p.exists()])} .tlog files")
 
 
 def _ms(value: float | None) -> str:

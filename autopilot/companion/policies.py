@@ -32,7 +32,7 @@ import numpy as np
 
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
-from link import CommandPolicy, LandedState, LinkError, do_set_mode_params, mavlink
+from link import CommandFailed, CommandPolicy, LandedState, LinkError, do_set_mode_params, mavlink
 
 from .clock import Clock
 from .craft import Craft, Status
@@ -72,6 +72,7 @@ class Policies:
     _seen_offboard: set[int]  # vehicles whose HEARTBEAT reported the offboard mode
     _released: set[int]  # vehicles released to someone else (an external mode change)
     _hold_timers: set[int]  # vehicles whose hold-then-land timer runs
+    abort_commands: tuple[str, ...] = ()  # per vehicle, what the abort commanded and what came back
 
     def _event(self, text: str) -> None:
         """Something the report lists (``events`` in metrics.json), stamped with the mission time."""
@@ -104,17 +105,27 @@ class Policies:
                        policy: CommandPolicy | None = None) -> None:
         """Switch a vehicle to ``mode`` (None: RTL) while it is still flown, falling back to its hold mode;
         then stop its setpoints (if both were refused, its autopilot's offboard-loss failsafe takes over)."""
+        await self._release_answer(craft, mode, status, policy)
+
+    async def _release_answer(self, craft: Craft, mode: str | None, status: Status,
+                              policy: CommandPolicy | None = None) -> str:
+        """``_release``; returns what was commanded and what came back, e.g. ``f1: AUTO.LAND sent, accepted``."""
         hold = craft.setpoints.modes.hold
+        sent = f"{craft.name}: {mode or 'RTL'} sent"
         try:
             try:
                 await self._switch(craft, mode, policy)
+                return f"{sent}, accepted"
             except LinkError as exc:
                 if mode == hold:
                     raise
                 _log.warning("%s: %s: %s; holding instead", craft.name, mode or "RTL", exc)
+                sent = f"{sent}, {_answer(exc)} → {hold}"
                 await self._switch(craft, hold, policy)
+                return f"{sent}, accepted"
         except LinkError as exc:
             _log.warning("%s: no mode switch (%s); its offboard-loss failsafe takes over", craft.name, exc)
+            return f"{sent}, {_answer(exc)}: its offboard-loss failsafe takes over"
         finally:
             craft.stop_setpoints()
             if craft.status is not Status.LOST:
@@ -140,14 +151,19 @@ class Policies:
     async def _land_released(self, craft: Craft) -> bool:
         """LAND to a vehicle no longer flown (held or lost); whether it was accepted.  Never raises (its
         own failsafe is the fallback)."""
+        return (await self._land_released_answer(craft))[0]
+
+    async def _land_released_answer(self, craft: Craft) -> tuple[bool, str]:
+        """``_land_released``, and what was sent and what came back (``f1: AUTO.LAND sent, accepted``)."""
+        sent = f"{craft.name}: {craft.setpoints.modes.land} sent"
         try:
             await self._switch(craft, craft.setpoints.modes.land, ABORT_POLICY)
         except Exception as exc:
             _log.warning("%s: LAND not acknowledged (%s); its own failsafe takes over", craft.name, exc)
-            return False
+            return False, f"{sent}, {_answer(exc)}: its own failsafe takes over"
         if craft.status is Status.HELD:
             craft.status = Status.LANDING
-        return True
+        return True, f"{sent}, accepted"
 
     async def _land_lost(self, craft: Craft) -> None:
         """At the end of the flight: LAND to a lost vehicle, retried for ``[safety] lost_land_retry_s`` (its
@@ -263,22 +279,33 @@ class Policies:
         """Every vehicle still flown is commanded to land (a rover: its hold), then its stream stops; held
         and lost vehicles are commanded to land too.  Never raises: each vehicle's action is wrapped."""
         self.phase = FlightPhase.ABORT
-        await asyncio.gather(*(self._abort_one(c) for c in self.crafts))
+        results = await asyncio.gather(*(self._abort_one(c) for c in self.crafts))
+        self.abort_commands = tuple(r for r in results if r is not None)
+        for line in self.abort_commands:
+            self.events.append(f"abort: {line}")
 
-    async def _abort_one(self, craft: Craft) -> None:
+    async def _abort_one(self, craft: Craft) -> str | None:
+        """The abort's command to one vehicle; what was sent and what came back (None: nothing sent)."""
         try:
             if craft.stream is not None:
-                await self._release(craft, craft.setpoints.modes.land, Status.LANDING, ABORT_POLICY)
-            elif craft.status in (Status.HOLDING, Status.HELD, Status.LOST) and craft.index not in self._released:
-                await self._land_released(craft)
+                return await self._release_answer(craft, craft.setpoints.modes.land, Status.LANDING, ABORT_POLICY)
+            if craft.status in (Status.HOLDING, Status.HELD, Status.LOST) and craft.index not in self._released:
+                return (await self._land_released_answer(craft))[1]
+            return None
         except Exception as exc:
             _log.warning("%s: abort action failed: %r", craft.name, exc)
             try:
                 craft.stop_setpoints()
             except Exception as stop_exc:
                 _log.warning("%s: stopping its setpoints failed: %r", craft.name, stop_exc)
+            return f"{craft.name}: abort action failed ({exc!r})"
 
     def _spawn(self, coroutine: Awaitable[None]) -> None:
         task = asyncio.ensure_future(coroutine)
         self._tasks.add(task)
         task.add_done_callback(self._tasks.discard)
+
+
+def _answer(exc: BaseException) -> str:
+    """What came back for a refused or unanswered command."""
+    return "refused" if isinstance(exc, CommandFailed) else "no answer"
