@@ -174,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
         if result is not None:
             _report(console, result, bundled, out, plots=not args.no_plots, tlogs=flight.tlogs)
         else:
-            _write_bare_metrics(console, out, mission, "aborted: nothing was flown")
+            _write_bare_metrics(console, out, mission, "aborted: nothing was flown", tlogs=flight.tlogs)
     except Exception:  # the exit status still says how the flight ended
         logging.getLogger(__name__).exception("formation fly: writing the report failed")
         code = 1 if code is None else code
@@ -290,11 +290,13 @@ def _timing_summary(timing: LoopTiming) -> dict[str, float | int]:
             "skipped_ticks": timing.skipped}
 
 
-def _write_bare_metrics(console: Console, out: Path, mission: Mission, outcome: str, extra: dict | None = None) -> None:
+def _write_bare_metrics(console: Console, out: Path, mission: Mission, outcome: str, extra: dict | None = None,
+                        tlogs: list[Path] | None = None) -> None:
     """metrics.json of a flight that never reached the mission: its outcome, no figures."""
     doc = json_safe({"mode": "fly", "outcome": outcome, **(extra or {})})
     write_metrics(out / "metrics.json", mission.name, {}, doc)
-    console.print(f"{mission.name}: {outcome} before the mission started: wrote {out / 'metrics.json'}")
+    console.print(f"{mission.name}: {outcome} before the mission started: wrote {out / 'metrics.json'}"
+                  f"{_tlogs_written(tlogs or [])}")
 
 
 def _report(console: Console, result: FlightResult, bundled: BundledSettings | None, out: Path, plots: bool,
@@ -304,7 +306,8 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
     timing = _timing_summary(result.timing)
     source = bundled.label if bundled is not None else "MAVLink vehicles"
     if not result.traces:
-        _write_bare_metrics(console, out, mission, result.outcome, _metrics_extra(result, bundled, source, timing))
+        _write_bare_metrics(console, out, mission, result.outcome, _metrics_extra(result, bundled, source, timing),
+                            tlogs)
         return
     duration = float(result.traces[0].t[-1])
     report_at = tuple(t for t in mission.report.at_s if t <= duration)
@@ -326,7 +329,13 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
                   f"{'on' if result.delay_compensation else 'off'}")
     write_run(console, out, mission, {result.controller: result.traces}, results,
               _metrics_extra(result, bundled, source, timing), plots=plots)
-    console.print(f"wrote {out / 'metrics.json'} and {len([p for p in tlogs if p.exists()])} .tlog files")
+    console.print(f"wrote {out / 'metrics.json'}{_tlogs_written(tlogs)}")
+
+
+def _tlogs_written(tlogs: list[Path]) -> str:
+    """`` and N .tlog files``: the files this run opened (not whatever else lies in the folder)."""
+    n = sum(1 for p in tlogs if p.exists())
+    return f" and {n} .tlog file{'' if n == 1 else 's'}" if n else ""
 
 
 def _ms(value: float | None) -> str:
