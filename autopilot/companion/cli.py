@@ -4,8 +4,9 @@ Without any vehicle URL (``--connect`` or the mission's ``url`` keys) the bundle
 started in this process on loopback and flown (``--speedup``, ``--lockstep``, ``--link-latency-ms``,
 ``--link-loss``, ``--link-jitter-ms``, ``--link-duplicate``, ``--link-reorder``, ``--seed``
 configure them); with URLs the companion connects to real autopilots.  While flying, a live view
-(on a terminal); at the end the Table-4 table, ``DIR/metrics.json`` (the keys of `formation
-simulate`, plus the link and loop figures), plots and one .tlog per connection.
+(on a terminal); at the end the Table-4 table, ``metrics.json`` (the keys of `formation
+simulate`, plus the link and loop figures), plots and one .tlog per connection, in the run's own folder
+(``autopilot.output_dir``: ``out/<mission>-<UTC time>/``, or ``--out DIR``).
 Exit status: 0 completed, 1 the mission ended early, was aborted or could not be flown, 2 a user error,
 130 Ctrl-C, 143 SIGTERM; the report and metrics.json are written after every ending (docs/safety.md).
 """
