@@ -301,7 +301,7 @@ def _write_bare_metrics(console: Console, out: Path, mission: Mission, outcome: 
 
 
 def _report(console: Console, result: FlightResult, bundled: BundledSettings | None, out: Path, plots: bool,
-            tlogs: list[Path]) -> None:
+            tlogs: list[Path] | None = None) -> None:
     """The report of any ending: console tables, metrics.json (finite or null) and the plots."""
     mission = result.mission
     timing = _timing_summary(result.timing)
@@ -330,7 +330,7 @@ def _report(console: Console, result: FlightResult, bundled: BundledSettings | N
                   f"{'on' if result.delay_compensation else 'off'}")
     write_run(console, out, mission, {result.controller: result.traces}, results,
               _metrics_extra(result, bundled, source, timing), plots=plots)
-    console.print(f"wrote {out / 'metrics.json'}{_tlogs_written(tlogs)}")
+    console.print(f"wrote {out / 'metrics.json'}{_tlogs_written(tlogs or [])}")
 
 
 def _tlogs_written(tlogs: list[Path]) -> str:
