@@ -165,9 +165,30 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     )
 
 
-def warm_up(controller: str | None = None) -> None:
-    """Compile the kernel (cached on disk after the first time) on a tiny scenario."""
+COMPILING_MESSAGE = "compiling kernels (first run only)…"
+
+
+def needs_compile() -> bool:
+    """True when the jitted kernels are not in the on-disk cache yet (a cold start compiles ~10 s)."""
+    from pathlib import Path
+
+    from .control import _jit
+
+    if not _jit.ENABLED:
+        return False
+    cache = Path(_jit._cache_dir())
+    return not cache.is_dir() or not any(cache.rglob("*.nbi"))
+
+
+def warm_up(controller: str | None = None, notify: Callable[[str], None] | None = None) -> None:
+    """Compile the kernel (cached on disk after the first time) on a tiny scenario.
+
+    ``notify`` gets ``COMPILING_MESSAGE`` first when the cache is cold.
+    """
     from autopilot.mission import parse_mission
+
+    if notify is not None and needs_compile():
+        notify(COMPILING_MESSAGE)
 
     m = parse_mission(
         'name = "warm-up"\nduration_s = 0.02\n[[vehicles]]\nname = "a"\ntype = "quad"\n'

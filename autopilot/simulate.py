@@ -16,7 +16,7 @@ from rich.progress import BarColumn, Progress, TaskID, TextColumn, TimeRemaining
 
 from autopilot.control import loop as C
 from autopilot.control.registry import controller_names, get_controller
-from autopilot.inprocess import SimResult, simulate
+from autopilot.inprocess import COMPILING_MESSAGE, SimResult, needs_compile, simulate
 from sitl import kernel as K
 
 from .errors import UserError
@@ -76,6 +76,12 @@ def run_simulation(mission: Mission, controllers: list[str], *, gains: str | Non
     return results, runs, raw
 
 
+def is_disturbed(mission: Mission) -> bool:
+    """Whether the mission applies a disturbance within its duration (else: no "after onset" figures)."""
+    d = mission.disturbance
+    return (d.paper or d.gust is not None) and d.onset_s < mission.duration_s
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("mission", help="mission file (TOML)")
     p.add_argument("--controller", choices=[*controller_names(), "all"], help="default: the mission's")
@@ -101,13 +107,19 @@ def run(args: argparse.Namespace) -> int:
     controllers = list(controller_names()) if all_controllers else [mission.resolve_controller(args.controller)]
     rate = mission.resolve_rate_hz("simulate", args.rate)
     gains = mission.resolve_gains("simulate", args.gains)
+    if needs_compile():
+        console.print(COMPILING_MESSAGE)
     results, runs, raw = run_simulation(mission, controllers, gains=gains, rate_hz=rate, delay_ms=args.delay_ms,
                                         seed=args.seed, console=console, show_progress=console.is_terminal,
                                         compensate_delay=args.compensate_delay)
-    print_report(console, mission.name, results, mission.report.at_s)
+    first = raw[controllers[0]]
+    console.print(f"{mission.name}: {', '.join(controllers)}, gain set {gains!r}, "
+                  f"loop rate {first.rate_hz:g} Hz, link delay {args.delay_ms:g} ms"
+                  + (" (compensated)" if args.compensate_delay else ""))
+    print_report(console, mission.name, results, mission.report.at_s, disturbed=is_disturbed(mission))
     for c, res in raw.items():
         console.print(f"{c}: {res.t[-1]:.0f} s simulated in {res.wall_time_s:.2f} s "
-                      f"({res.realtime_factor:.0f}x real time), loop rate {res.rate_hz:g} Hz, "
+                      f"({res.realtime_factor:.0f}x real time), gain set {res.gains!r}, loop rate {res.rate_hz:g} Hz, "
                       f"delay {res.delay_ms:g} ms")
     extra = {"mode": "simulate", "gains": gains, "rate_hz": raw[controllers[0]].rate_hz, "delay_ms": args.delay_ms,
              "delay_compensation": args.compensate_delay}
