@@ -1,0 +1,54 @@
+"""The live view renders every unit label, the report's error quantity in mm and a whole-flight progress."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+from rich.console import Console
+
+from autopilot.companion.flight_phase import FlightPhase
+from autopilot.companion.live import LiveView, flight_progress
+from autopilot.control.loop import M_N, M_POS
+
+
+def _companion(phase: FlightPhase, mission_time: float | None):
+    meas = np.zeros((2, M_N))
+    meas[:, M_POS + 2] = -5.0  # 5 m up (NED)
+    errors = {"leader": 0.0123, "f1": 0.0456}
+    vehicle = SimpleNamespace(stats=SimpleNamespace(loss_ratio=0.02), mode="OFFBOARD", armed=True,
+                              round_trip_s=0.004)
+    crafts = [SimpleNamespace(name=n, index=i, status=SimpleNamespace(value="ok"), vehicle=vehicle,
+                              measurement_age_s=0.012) for i, n in enumerate(errors)]
+    return SimpleNamespace(mission=SimpleNamespace(name="hover-pair", duration_s=20.0), phase=phase,
+                           mission_time=mission_time, crafts=crafts, meas=meas,
+                           position_error=lambda craft: errors[craft.name])
+
+
+def _render(phase: FlightPhase, mission_time: float | None) -> str:
+    console = Console(record=True, width=200)
+    view = LiveView(_companion(phase, mission_time), console)  # type: ignore[arg-type]
+    console.print(view.render())
+    return console.export_text()
+
+
+def test_the_live_view_shows_every_unit_the_error_in_mm_altitude_phase_and_mission_time() -> None:
+    text = _render(FlightPhase.MISSION, 10.0)
+    for unit_label in ("|e_xy| measured [mm]", "alt [m]", "age [ms]", "rtt [ms]", "loss [%]"):
+        assert unit_label in text, text
+    assert "12.3" in text and "45.6" in text  # mm, as the report
+    assert "5.0" in text  # altitude
+    assert "phase mission" in text
+    assert "mission 10.0 / 20 s" in text
+    assert "% of the flight" in text
+
+
+def test_the_progress_covers_the_whole_flight() -> None:
+    assert flight_progress(FlightPhase.CONNECT, None, 20.0) == 0.0
+    approach = flight_progress(FlightPhase.APPROACH, None, 20.0)
+    assert 0.0 < approach < flight_progress(FlightPhase.MISSION, 0.0, 20.0) + 1e-12
+    half = flight_progress(FlightPhase.MISSION, 10.0, 20.0)
+    assert flight_progress(FlightPhase.MISSION, 0.0, 20.0) < half < flight_progress(FlightPhase.STOP, None, 20.0)
+    assert flight_progress(FlightPhase.STOP, None, 20.0) < flight_progress(FlightPhase.LAND, None, 20.0) < 1.0
+    assert flight_progress(FlightPhase.DONE, None, 20.0) == 1.0
+    assert "phase connect" in _render(FlightPhase.CONNECT, None)
