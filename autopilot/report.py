@@ -51,7 +51,7 @@ def table4(mission_name: str, results: dict[str, dict], report_at: tuple[float, 
     for c in results:
         table.add_column(label(controller_label(c), "mm"), justify="right")
     for at, name, axis, values in _error_rows(results, report_at):
-        table.add_row(label(f"e_{axis.upper()} {name} @ {at:.1f}", "s"), *[error_mm(values[c]) for c in results])
+        table.add_row(f"e_{axis.upper()} {name} @ {at:.1f} s", *[error_mm(values[c]) for c in results])
     return table
 
 
