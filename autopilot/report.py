@@ -29,8 +29,10 @@ PAPER_TABLE4_M: dict[str, dict[tuple[str, str], float]] = {
 
 
 def error_mm(x: float | None) -> str:
-    """An error in metres as mm; a nonzero error below the last digit shows as such, not as 0.0."""
-    if x is not None and 0.0 < abs(x) < 5e-5:
+    """An error in metres as mm; exactly 0 as "0", a nonzero error below the last digit as "<0.1" (not 0.0)."""
+    if x == 0.0:
+        return "0"
+    if x is not None and abs(x) < 5e-5:
         return "<0.1"
     return mm(x)
 
