@@ -16,6 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn
 from rich.table import Table
 
 from autopilot.control.loop import M_POS
+from autopilot.inprocess import COMPILING_MESSAGE, needs_compile
 from autopilot.units import DASH, fixed, label, mm, ms, percent
 
 from .flight_phase import FlightPhase
@@ -61,6 +62,8 @@ class LiveView:
                                   TextColumn("{task.percentage:>3.0f} % of the flight, mission "
                                              "{task.fields[t]} / {task.fields[dur]} s"), console=console)
         self._task = self._progress.add_task("flight", total=1.0, t=DASH, dur=f"{self._duration:.0f}")
+        if needs_compile():  # the companion compiles its loop before the first tick: say so, not a blank screen
+            console.print(COMPILING_MESSAGE)
 
     async def run(self) -> None:
         with Live(self.render(), console=self._console, auto_refresh=False, transient=False) as live:

@@ -52,3 +52,12 @@ def test_the_progress_covers_the_whole_flight() -> None:
     assert flight_progress(FlightPhase.STOP, None, 20.0) < flight_progress(FlightPhase.LAND, None, 20.0) < 1.0
     assert flight_progress(FlightPhase.DONE, None, 20.0) == 1.0
     assert "phase connect" in _render(FlightPhase.CONNECT, None)
+
+
+def test_a_cold_start_says_the_kernels_are_compiling(monkeypatch) -> None:
+    import autopilot.companion.live as live
+
+    monkeypatch.setattr(live, "needs_compile", lambda: True)
+    console = Console(record=True, width=200)
+    LiveView(_companion(FlightPhase.CONNECT, None), console)  # type: ignore[arg-type]
+    assert "compiling kernels (first run only)" in console.export_text()
