@@ -86,8 +86,6 @@ class LiveView:
             table.add_row(*self._row(craft))
         return Group(table, self._progress)
 
-    _render = render
-
     def _row(self, craft: Craft) -> tuple[str, ...]:
         vehicle = craft.vehicle
         if vehicle is None:
