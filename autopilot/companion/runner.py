@@ -21,7 +21,7 @@ from collections.abc import Awaitable, Callable, Iterable, Mapping
 
 import numpy as np
 
-from autopilot.control.formation import REF_POS
+from autopilot.control.formation import REF_ACC, REF_POS, REF_VEL
 from autopilot.control.loop import M_N, M_POS
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
@@ -127,8 +127,17 @@ class Companion(FlightScript, Policies, ControlTick):
         return max(0, self.ticker.k - segment.k0) * self.dt
 
     def position_error(self, craft: Craft) -> float:
-        """Horizontal distance of the measured position from its current reference, m."""
-        d = self.meas[craft.index, M_POS:M_POS + 2] - self.loop.cur_ref[craft.index, REF_POS:REF_POS + 2]
+        """Horizontal distance of the measured position from the reference at the sample's time, m.
+
+        The report's quantity: the position sample is ``craft.measurement_age_s`` old, so the
+        current tick's reference is carried back by that age with its own velocity and acceleration
+        (as the recorder carries references to the sample times); link latency is not tracking error.
+        """
+        age = craft.measurement_age_s
+        ref = self.loop.cur_ref[craft.index]
+        at_sample = (ref[REF_POS:REF_POS + 2] - ref[REF_VEL:REF_VEL + 2] * age
+                     + 0.5 * ref[REF_ACC:REF_ACC + 2] * age * age)
+        d = self.meas[craft.index, M_POS:M_POS + 2] - at_sample
         return math.hypot(float(d[0]), float(d[1]))
 
     def craft(self, name: str) -> Craft:

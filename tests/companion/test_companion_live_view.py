@@ -61,3 +61,27 @@ def test_a_cold_start_says_the_kernels_are_compiling(monkeypatch) -> None:
     console = Console(record=True, width=200)
     LiveView(_companion(FlightPhase.CONNECT, None), console)  # type: ignore[arg-type]
     assert "compiling kernels (first run only)" in console.export_text()
+
+
+def test_the_live_error_compares_the_sample_with_the_reference_at_the_samples_time() -> None:
+    """A vehicle exactly on a moving reference, seen through a 40 ms old sample, shows ~0 error (not v·age)."""
+    from autopilot.companion.runner import Companion
+    from autopilot.control.formation import REF_ACC, REF_N, REF_POS, REF_VEL
+
+    omega, radius, t, age = 0.5, 4.0, 3.0, 0.040  # a 2 m/s circle
+
+    def on_circle(time: float) -> np.ndarray:
+        return radius * np.array([np.cos(omega * time), np.sin(omega * time)])
+
+    ref = np.zeros((1, REF_N))
+    ref[0, REF_POS:REF_POS + 2] = on_circle(t)
+    ref[0, REF_VEL:REF_VEL + 2] = radius * omega * np.array([-np.sin(omega * t), np.cos(omega * t)])
+    ref[0, REF_ACC:REF_ACC + 2] = -omega**2 * on_circle(t)
+    meas = np.zeros((1, M_N))
+    meas[0, M_POS:M_POS + 2] = on_circle(t - age)  # where the vehicle was when the sample was taken
+    companion = SimpleNamespace(loop=SimpleNamespace(cur_ref=ref), meas=meas)
+    craft = SimpleNamespace(index=0, measurement_age_s=age)
+    error = Companion.position_error(companion, craft)  # type: ignore[arg-type]
+    naive = float(np.hypot(*(meas[0, M_POS:M_POS + 2] - ref[0, REF_POS:REF_POS + 2])))
+    assert naive > 0.07  # v·age = 80 mm: what the old live view showed
+    assert error < 1e-4  # third-order remainder: r·ω³·age³/6 ≈ 5e-6 m
