@@ -6,9 +6,11 @@ with a smooth curvature ramp), an arc of radius R and the mirrored transition; t
 each turn a quarter of the corner, the arc half.  Curvature is thus C2 and its rate continuous
 along ``s``.  R is the largest radius that fits the neighbouring legs, capped at the one the vehicle
 needs to round the corner at cruise speed.  Time: the speed ``s'(t)`` is piecewise constant with
-quintic smoothstep transitions on the straights, so ``s'`` and ``s''`` are continuous; each fillet is
-flown at the constant speed that keeps the vehicle and every formation slot attached to it within
-the speed, acceleration and yaw-rate limits.  Velocity ``T s'``, acceleration
+quintic smoothstep transitions on the straights, so ``s'`` and ``s''`` are continuous; a transition
+lasts long enough to bound both its acceleration and its jerk (a small speed change is not made
+in an instant).  Each fillet is flown at the constant speed that keeps the vehicle and every
+formation slot attached to it within the speed, acceleration and yaw-rate limits and the jerk
+bound ``accel / JERK_TIME_S``.  Velocity ``T s'``, acceleration
 ``T s'' + kappa N s'^2``, yaw (the path heading), yaw rate ``kappa s'`` and yaw acceleration
 ``kappa' s'^2 + kappa s''`` are therefore continuous, and so are the references of slots that turn
 with the heading.  Altitude blends between waypoints with the same smoothstep in ``s``.
@@ -19,6 +21,7 @@ with the heading.  Altitude blends between waypoints with the same smoothstep in
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,7 +35,9 @@ MAX_CORNER_RAD = math.radians(170.0)
 MIN_SEGMENT_M = 0.1
 COLLINEAR_RAD = 1e-6
 SMOOTHSTEP_PEAK = 1.875  # max of d/dx smoothstep5: peak acceleration = 1.875 dv / T
-JERK_TIME_S = 1.0  # lateral acceleration may build up at most at accel_mps2 per this time
+SMOOTHSTEP_JERK_PEAK = 10.0 / math.sqrt(3.0)  # max |d2/dx2 smoothstep5|: peak jerk = 5.77 dv / T^2
+JERK_TIME_S = 1.0  # acceleration may build up at most at accel_mps2 per this time
+BISECTIONS = 60
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
 _GL_U = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
@@ -95,21 +100,33 @@ def fillet_tangent_length(delta: float) -> float:
 
 
 def fillet_speed(delta: float, radius: float, slots: np.ndarray, limits: KinematicLimits) -> float:
-    """Largest constant speed on a fillet keeping the vehicle and its rigid slots within ``limits``.
+    """Largest constant speed on a fillet keeping the vehicle and its rigid slots within ``limits``
+    and their jerk within ``accel_mps2 / JERK_TIME_S``.
 
     ``slots``: (k, 2) (forward, right) offsets in the vehicle frame, including (0, 0) for itself.
-    At unit speed a slot's velocity is (1 - kappa r) T + kappa f N and its acceleration
-    (-kappa' r - kappa^2 f) T + (kappa + kappa' f - kappa^2 r) N; both scale with s'^1 and s'^2.
+    At unit speed a slot's velocity is (1 - kappa r) T + kappa f N, its acceleration
+    a = (-kappa' r - kappa^2 f) T + (kappa + kappa' f - kappa^2 r) N and its jerk da/ds (with
+    T' = kappa N, N' = -kappa T); they scale with s'^1, s'^2 and s'^3.  A fillet squeezed by short
+    legs is tighter than ``preferred_radius``, and there the jerk bound is the one that binds.
     """
-    speed_unit, acc_unit, kappa_max = 1.0, 0.0, 0.0
+    speed_unit, acc_unit, jerk_unit, kappa_max = 1.0, 0.0, 0.0, 0.0
     f, r = slots[:, 0][None, :], slots[:, 1][None, :]
     for length, k0, dk in _fillet_pieces(delta, radius):
-        _, kappa, rate = _piece_heading(0.0, k0, dk, length, np.linspace(0.0, length, 65)[:, None])
+        _, value, slope, curve = _smoothstep(np.linspace(0.0, 1.0, 65)[:, None])
+        kappa, rate, rate2 = k0 + dk * value, dk / length * slope, dk / length**2 * curve
+        acc_t, acc_n = -rate * r - kappa**2 * f, kappa + rate * f - kappa**2 * r
+        jerk_t = -rate2 * r - 2.0 * kappa * rate * f - kappa * acc_n
+        jerk_n = rate + rate2 * f - 2.0 * kappa * rate * r + kappa * acc_t
         speed_unit = max(speed_unit, float(np.hypot(1.0 - kappa * r, kappa * f).max()))
-        acc_unit = max(acc_unit, float(np.hypot(-rate * r - kappa**2 * f, kappa + rate * f - kappa**2 * r).max()))
+        acc_unit = max(acc_unit, float(np.hypot(acc_t, acc_n).max()))
+        jerk_unit = max(jerk_unit, float(np.hypot(jerk_t, jerk_n).max()))
         kappa_max = max(kappa_max, float(np.abs(kappa).max()))
-    return min(limits.speed_mps / speed_unit, math.sqrt(limits.accel_mps2 / acc_unit),
-               limits.yaw_rate_radps / kappa_max)
+    return min(
+        limits.speed_mps / speed_unit,
+        math.sqrt(limits.accel_mps2 / acc_unit),
+        limits.yaw_rate_radps / kappa_max,
+        (limits.accel_mps2 / JERK_TIME_S / jerk_unit) ** (1.0 / 3.0),
+    )
 
 
 def preferred_radius(delta: float, speed: float, limits: KinematicLimits) -> float:
@@ -189,9 +206,46 @@ class PlannedPath(Trajectory):
         return np.interp(np.append(self.seg_s0, self.length_m), self.progress(t)[0], t)
 
 
-def _speed_phases(zones: list[tuple[float, float | None]], cruise: float, accel: float) -> np.ndarray:
+def _ramp_time(dv: float, accel: float, jerk: float) -> float:
+    """Duration of a smoothstep speed change ``dv``: peak acceleration ``1.875 |dv| / T`` at most
+    ``accel`` and peak jerk ``5.77 |dv| / T^2`` at most ``jerk`` (the latter binds for small ``dv``)."""
+    dv = abs(dv)
+    return max(SMOOTHSTEP_PEAK * dv / accel, math.sqrt(SMOOTHSTEP_JERK_PEAK * dv / jerk))
+
+
+def _ramp_length(v0: float, v1: float, accel: float, jerk: float) -> float:
+    """Distance flown while the speed changes from ``v0`` to ``v1`` (see ``_ramp_time``)."""
+    return 0.5 * (v0 + v1) * _ramp_time(v1 - v0, accel, jerk)
+
+
+def _largest(fits: Callable[[float], bool], lo: float, hi: float) -> float:
+    """The largest ``v`` in [lo, hi] with ``fits(v)``, given ``fits(lo)`` and ``fits`` monotone (bisection,
+    returning a value that fits)."""
+    if fits(hi):
+        return hi
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    return lo
+
+
+def _reach(v0: float, length: float, cruise: float, accel: float, jerk: float) -> float:
+    """The fastest speed, at most ``cruise``, that a ramp from ``v0`` reaches within ``length``."""
+    return _largest(lambda v: _ramp_length(v0, v, accel, jerk) <= length, v0, cruise)
+
+
+def _ramps_length(v_in: float, plateau: float, v_out: float, accel: float, jerk: float) -> float:
+    return _ramp_length(v_in, plateau, accel, jerk) + _ramp_length(plateau, v_out, accel, jerk)
+
+
+def _plateau(v_in: float, v_out: float, length: float, cruise: float, accel: float, jerk: float) -> float:
+    """The fastest speed, at most ``cruise``, of a straight of ``length`` entered at ``v_in`` and left at
+    ``v_out`` (with ``_ramp_length(v_in, v_out) <= length``, which the passes of ``_speed_phases`` ensure)."""
+    return _largest(lambda v: _ramps_length(v_in, v, v_out, accel, jerk) <= length, max(v_in, v_out), cruise)
+
+
+def _speed_phases(zones: list[tuple[float, float | None]], cruise: float, accel: float, jerk: float) -> np.ndarray:
     """Phases (t0, s0, v0, dv, T) flying ``zones`` of (length, fixed speed or None for a straight)."""
-    reach = 2.0 * accel / SMOOTHSTEP_PEAK  # v1^2 - v0^2 <= reach * length on a straight
     speeds = [v for _, v in zones]
     fixed = [i for i, v in enumerate(speeds) if v is not None]
     for order in (range(len(zones)), reversed(range(len(zones)))):  # forward then backward pass
@@ -199,7 +253,7 @@ def _speed_phases(zones: list[tuple[float, float | None]], cruise: float, accel:
         for i in order:
             length, v = zones[i][0], speeds[i]
             if v is None:
-                prev = math.sqrt(prev * prev + reach * length)
+                prev = _reach(prev, length, cruise, accel, jerk)
             else:
                 prev = speeds[i] = min(v, prev)
     phases, t, s = [], 0.0, 0.0
@@ -223,13 +277,10 @@ def _speed_phases(zones: list[tuple[float, float | None]], cruise: float, accel:
             continue
         v_in = known(i - 1) if i > 0 else 0.0
         v_out = known(i + 1) if i + 1 < len(zones) else 0.0
-        plateau = min(cruise, math.sqrt((reach * length + v_in**2 + v_out**2) / 2.0))
-        ramp_up = SMOOTHSTEP_PEAK * (plateau - v_in) / accel
-        ramp_down = SMOOTHSTEP_PEAK * (plateau - v_out) / accel
-        add(v_in, plateau, ramp_up)
-        cruise_length = length - 0.5 * (v_in + plateau) * ramp_up - 0.5 * (plateau + v_out) * ramp_down
-        add(plateau, plateau, max(cruise_length, 0.0) / plateau)
-        add(plateau, v_out, ramp_down)
+        plateau = _plateau(v_in, v_out, length, cruise, accel, jerk)
+        add(v_in, plateau, _ramp_time(plateau - v_in, accel, jerk))
+        add(plateau, plateau, max(length - _ramps_length(v_in, plateau, v_out, accel, jerk), 0.0) / plateau)
+        add(plateau, v_out, _ramp_time(plateau - v_out, accel, jerk))
     return np.array(phases)
 
 
@@ -307,7 +358,7 @@ def plan_path(waypoints, cruise_mps: float, limits: KinematicLimits, slots: np.n
         p = vertex + tangent * np.array([math.cos(theta), math.sin(theta)])
     straight_to(wp[-1, :2])
     knot_s[-1] = s
-    phases = _speed_phases(zones, cruise, lim.accel_mps2)
+    phases = _speed_phases(zones, cruise, lim.accel_mps2, lim.accel_mps2 / JERK_TIME_S)
     piece_lengths, p0, theta0, kappa0, dkappa = (np.array(column) for column in zip(*seg, strict=True))
     return PlannedPath(
         waypoints=wp, seg_s0=np.concatenate([[0.0], np.cumsum(piece_lengths[:-1])]), seg_p0=p0, seg_theta0=theta0,
