@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from inspection_helpers import INSPECTION_MISSIONS
 
@@ -109,6 +109,40 @@ def test_slot_reference_derivatives():
         np.testing.assert_allclose(ref.pos[:, 2] - leader.pos[:, 2], 1.0)
 
 
+# Examples that once failed (a small speed change made almost at once: unbounded jerk).  Pinned because
+# hypothesis also draws floats from the constants of the modules loaded so far, so which examples a
+# derandomized run generates depends on the tests that ran before this one.
+@example([(5.0, 1.0), (2.0, 0.0), (0.0, 1.0)], 1.0)
+@example([(28.0, -31.0), (-2.5, 0.0), (1.0, -12.0), (0.0, 0.0)], 1.0)
+@example([(28.0, -31.0), (-2.5, 0.0), (1.0, -12.0), (0.0, 0.0)], 2.0)
+@example([(28.0, -31.0), (-2.5, 0.0), (1.0, -12.0), (0.0, 0.0)], 3.0)
+@example([(28.0, -31.0), (-2.5, 0.0), (1.0, -12.0), (0.0, 0.0)], 4.0)
+@example([(28.0, -31.0), (-2.5, 0.0), (1.0, -12.0), (0.0, 0.0)], 5.0)
+@example(
+    [
+        (-11.557271284359508, -20.81166766951217),
+        (-0.99999, 0.9886312979495244),
+        (-47.98649011125329, 42.67280719339885),
+    ],
+    4.856414678549609,
+)
+@example(
+    [
+        (6.103515625e-05, 3.330702850502991e-226),
+        (-19.813362666161694, 3.330702850502991e-226),
+        (0.0, 56.376637797987385),
+    ],
+    2.8034952337991754,
+)
+@example(
+    [
+        (-16.318355452298498, 10.0267606002068),
+        (16.037917053797813, 59.84761044109099),
+        (59.84761044109099, 54.025306279398905),
+        (-16.318355452298498, 10.0267606002068),
+    ],
+    3.340056253840437,
+)
 @settings(max_examples=25)
 @given(st.lists(st.tuples(st.floats(-60, 60), st.floats(-60, 60)), min_size=2, max_size=6),
        st.floats(0.5, 5.0))
