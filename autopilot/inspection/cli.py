@@ -1,8 +1,8 @@
 """`formation mission check MISSION` and `formation mission plan MISSION --out DIR`.
 
 ``check`` loads the mission, checks its plan (autopilot.inspection.checks) and prints a summary;
-``plan`` checks too, then writes each vehicle's QGroundControl ``.plan``, ``plan.geojson`` and
-``plan.png``.  Errors are ``MissionError``: one line, exit status 2 (autopilot.cli).
+``plan`` checks too, then writes each vehicle's QGroundControl ``.plan`` and WPL 110 ``.waypoints``
+(for ``--firmware px4|ardupilot``, ending with ``--end rtl|land``), ``plan.geojson`` and ``plan.png``.  Errors are ``MissionError``: one line, exit status 2 (autopilot.cli).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from ..mission import MissionError, load_mission
 from .checks import SAMPLE_DT_S, PlanSummary, check_mission, nominal_references
 from .export import plan_geojson, write_plan_files
 from .maps import write_plan_map
+from .mission_items import FIRMWARES, MISSION_ENDS
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -28,6 +29,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     plan = sub.add_parser("plan", help="write .plan files, GeoJSON and a map of an inspection mission")
     plan.add_argument("mission", help="mission file (TOML)")
     plan.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
+    plan.add_argument("--firmware", choices=FIRMWARES, default="px4",
+                      help="autopilot the mission files are for (default px4)")
+    plan.add_argument("--end", choices=MISSION_ENDS, default="rtl",
+                      help="after the last waypoint: return to launch and land there (default), or land on the spot")
     reference = sub.add_parser("reference", help="print the mission file key reference (Markdown)")
     reference.add_argument("--write", action="store_true", help="update docs/missions.md between its markers")
 
@@ -84,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     refs = nominal_references(mission, np.arange(0.0, mission.duration_s + 0.5 * SAMPLE_DT_S, SAMPLE_DT_S))
-    written = write_plan_files(mission, out)
+    written = write_plan_files(mission, out, args.firmware, args.end)
     geojson = out / "plan.geojson"
     geojson.write_text(json.dumps(plan_geojson(mission, refs)) + "\n", encoding="utf-8")
     written += [geojson, write_plan_map(out / "plan.png", mission.inspection_plan, refs, mission.name)]

@@ -1,10 +1,12 @@
-"""`formation mission plan` outputs: one QGroundControl ``.plan`` per vehicle and the plan as GeoJSON.
+"""`formation mission plan` outputs: per vehicle a QGroundControl ``.plan`` and a WPL 110
+``.waypoints`` file, and the plan as GeoJSON.
 
-The leader's and the rovers' ``.plan`` hold exactly the waypoints their paths were planned through
-(so importing the leader's as ``leader_path_file`` plans the same path); a follower's holds its
-slot at the start of every geometric piece of the leader's path (pass ends and the clothoid/arc
-joints of the turns).  Altitudes are relative to each vehicle's planned home, its start point on
-the ground.
+The missions (autopilot.inspection.mission_items) fly the waypoints their paths were planned
+through for the leader and the rovers (so importing the leader's as ``leader_path_file`` plans the
+same path); a follower's fly its slot at the start of every geometric piece of the leader's path
+(pass ends and the clothoid/arc joints of the turns).  Altitudes are relative to each vehicle's
+planned home, its start point on the ground.  GeoJSON polygons follow RFC 7946 section 3.1.6:
+exterior rings counter-clockwise, holes clockwise (shapely's ``orient``), in lon/lat.
 """
 
 from __future__ import annotations
@@ -14,11 +16,16 @@ from pathlib import Path
 
 import numpy as np
 
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+
 from ..control.trajectory import ReferenceSamples
 from ..mission import Mission
 from .checks import nominal_references
+from .mission_files import plan_document, write_wpl
+from .mission_items import (MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, MAV_TYPE_GROUND_ROVER, MAV_TYPE_QUADROTOR,
+                            Firmware, MissionEnd, vehicle_items)
 from .planner import InspectionPlan
-from .waypoints import MAV_TYPE_GROUND_ROVER, MAV_TYPE_QUADROTOR, plan_document
 
 GEOJSON_PATH_STEP_S = 0.5
 
@@ -41,8 +48,17 @@ def _fence_latlon(plan: InspectionPlan) -> np.ndarray:
     return plan.frame.to_geodetic(np.column_stack([ring, np.zeros(len(ring))]))[:, :2]
 
 
-def write_plan_files(mission: Mission, out_dir: Path) -> list[Path]:
-    """``<vehicle>.plan`` for every vehicle; returns the files written."""
+def _cruise_mps(mission: Mission, name: str, quad: bool) -> float:
+    """The speed a vehicle's mission asks for: its own path's top speed, a follower the leader's cruise."""
+    own = mission.inspection_plan.trajectory_for(name)
+    if own is None or quad:
+        return float(mission.inspection_plan.config.ground_speed_mps)
+    return float(np.max(np.r_[own.phase_v0, own.phase_v0 + own.phase_dv]))
+
+
+def write_plan_files(mission: Mission, out_dir: Path, firmware: Firmware = "px4",
+                     end: MissionEnd = "rtl") -> list[Path]:
+    """``<vehicle>.plan`` and ``<vehicle>.waypoints`` for every vehicle; returns the files written."""
     plan = mission.inspection_plan
     cfg = plan.config
     fence = _fence_latlon(plan)
@@ -50,21 +66,34 @@ def write_plan_files(mission: Mission, out_dir: Path) -> list[Path]:
     for v in mission.vehicles:
         ned, yaw = vehicle_waypoints(mission, v.name)
         geodetic = plan.frame.to_geodetic(ned)
-        home = plan.frame.to_geodetic(np.array([[ned[0, 0], ned[0, 1], 0.0]]))[0]
+        start = plan.frame.to_geodetic(np.array([[ned[0, 0], ned[0, 1], 0.0]]))[0]
+        home = (float(start[0]), float(start[1]), float(cfg.origin.alt_m))
         relative = np.column_stack([geodetic[:, :2], geodetic[:, 2] - cfg.origin.alt_m])
         quad = v.type == "quad"
-        doc = plan_document(relative, np.degrees(yaw), (home[0], home[1], cfg.origin.alt_m),
-                            MAV_TYPE_QUADROTOR if quad else MAV_TYPE_GROUND_ROVER,
-                            cfg.ground_speed_mps if quad else cfg.limits.rover_speed_mps, fence)
+        speed = _cruise_mps(mission, v.name, quad)
+        items = vehicle_items(relative, np.degrees(yaw), home[:2], quad, speed, firmware, end)
+        doc = plan_document(items, home, firmware, MAV_TYPE_QUADROTOR if quad else MAV_TYPE_GROUND_ROVER, speed,
+                            fence)
         path = out_dir / f"{v.name}.plan"
         path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        written.append(path)
+        wpl = out_dir / f"{v.name}.waypoints"
+        write_wpl(wpl, items, home)
+        written += [path, wpl]
     return written
 
 
 def _lonlat(plan: InspectionPlan, ne: np.ndarray) -> list[list[float]]:
     ll = plan.frame.to_geodetic(np.column_stack([ne, np.zeros(len(ne))]))
     return [[float(lon), float(lat)] for lat, lon, _ in ll]
+
+
+def _polygon_geometry(plan: InspectionPlan, polygon: Polygon) -> dict:
+    """A GeoJSON Polygon of a (north, east) polygon, exterior counter-clockwise and holes clockwise."""
+    lonlat = Polygon(_lonlat(plan, np.asarray(polygon.exterior.coords)),
+                     [_lonlat(plan, np.asarray(ring.coords)) for ring in polygon.interiors])
+    oriented = orient(lonlat, sign=1.0)
+    rings = [oriented.exterior, *oriented.interiors]
+    return {"type": "Polygon", "coordinates": [[[float(x), float(y)] for x, y in ring.coords] for ring in rings]}
 
 
 def plan_geojson(mission: Mission, refs: dict[str, ReferenceSamples]) -> dict:
@@ -76,13 +105,11 @@ def plan_geojson(mission: Mission, refs: dict[str, ReferenceSamples]) -> dict:
         features.append({"type": "Feature", "geometry": geometry, "properties": {"kind": kind, **properties}})
 
     for row in plan.park.rows:
-        outline = _lonlat(plan, np.asarray(row.polygon.exterior.coords))
-        feature("panel_row", {"type": "Polygon", "coordinates": [outline]}, row=row.number)
+        feature("panel_row", _polygon_geometry(plan, row.polygon), row=row.number)
     for trench in plan.trenches:
         feature("trench", {"type": "LineString", "coordinates": _lonlat(plan, trench.ne_m)}, name=trench.name,
                 rover=trench.rover)
-    feature("geofence", {"type": "Polygon", "coordinates": [_lonlat(plan, np.asarray(plan.geofence.exterior.coords))]},
-            max_altitude_m=plan.config.geofence.max_altitude_m)
+    feature("geofence", _polygon_geometry(plan, plan.geofence), max_altitude_m=plan.config.geofence.max_altitude_m)
     step = max(1, int(round(GEOJSON_PATH_STEP_S / (refs[plan.leader].t[1] - refs[plan.leader].t[0]))))
     for v in mission.vehicles:
         ref = refs[v.name]
@@ -93,6 +120,7 @@ def plan_geojson(mission: Mission, refs: dict[str, ReferenceSamples]) -> dict:
                 role=role)
     ned, _ = vehicle_waypoints(mission, plan.leader)
     for i, (lat, lon, alt) in enumerate(plan.frame.to_geodetic(ned)):
-        feature("leader_waypoint", {"type": "Point", "coordinates": [float(lon), float(lat), float(alt)]}, index=i)
+        feature("leader_waypoint", {"type": "Point", "coordinates": [float(lon), float(lat), float(alt)]}, index=i,
+                vehicle=plan.leader, command=MAV_CMD_NAV_WAYPOINT, frame=MAV_FRAME_GLOBAL)
     return {"type": "FeatureCollection", "features": features}
 

@@ -31,7 +31,8 @@ def small_plan(tmp_path_factory) -> Path:
 
 def test_plan_outputs(small_plan: Path):
     names = {p.name for p in small_plan.iterdir()}
-    assert names == {"lead.plan", "left.plan", "right.plan", "ugv.plan", "plan.geojson", "plan.png"}
+    vehicles = ("lead", "left", "right", "ugv")
+    assert names == {f"{v}.{ext}" for v in vehicles for ext in ("plan", "waypoints")} | {"plan.geojson", "plan.png"}
     assert (small_plan / "plan.png").stat().st_size > 20_000
 
 
@@ -44,11 +45,10 @@ def test_plan_file_structure(small_plan: Path, vehicle: str, vehicle_type: int):
     assert mission["cruiseSpeed"] > 0 and mission["hoverSpeed"] > 0
     lat, lon, alt = mission["plannedHomePosition"]
     assert alt == ORIGIN.alt_m and abs(lat - ORIGIN.lat_deg) < 0.01 and abs(lon - ORIGIN.lon_deg) < 0.01
-    items = mission["items"]
+    items = [item for item in mission["items"] if item["command"] == 16]  # takeoff ... RTL: test_mission_exports
     assert len(items) >= 2
-    for i, item in enumerate(items):
-        assert item["type"] == "SimpleItem" and item["command"] == 16 and item["frame"] == 3
-        assert item["autoContinue"] is True and item["doJumpId"] == i + 1
+    for item in items:
+        assert item["type"] == "SimpleItem" and item["frame"] == 3 and item["autoContinue"] is True
         _hold, _acceptance, _pass_radius, yaw, wlat, wlon, walt = item["params"]
         assert 0.0 <= yaw < 360.0 and abs(wlat - lat) < 0.01 and abs(wlon - lon) < 0.01
         assert walt == pytest.approx(10.0 if vehicle_type == 2 else 0.0, abs=1e-6)
