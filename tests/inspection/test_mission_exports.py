@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import asyncio
 import json
+import shutil
+import socket
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +19,7 @@ from autopilot.inspection.export import vehicle_waypoints
 from autopilot.inspection.waypoints import read_mission_file
 from autopilot.mission import load_mission
 
+MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
 MISSION = MISSIONS / "solar-small.toml"
 VEHICLES = {"lead": "quad", "left": "quad", "right": "quad", "ugv": "rover"}
 LATLON_TOL_DEG = 1e-7
@@ -152,3 +157,36 @@ def test_bad_firmware_is_one_line(capsys, tmp_path: Path):
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert "argument --firmware: invalid choice: 'inav'" in err and "'px4'" in err and "'ardupilot'" in err, err
     assert not any(tmp_path.iterdir())  # nothing written
+
+
+def _unused_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.asyncio
+@pytest.mark.timeout(60)
+@pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py is not installed (pip install MAVProxy)")
+@pytest.mark.parametrize("case", ["px4_rtl", "ardupilot_land"])
+async def test_mavproxy_wp_load_offline(request, case: str, tmp_path: Path):
+    """MAVProxy's `wp load` reads our WPL file without a vehicle (its upload is the SITL tests' business)."""
+    wpl = request.getfixturevalue(case) / "lead.waypoints"
+    count = len(wpl.read_text().splitlines()) - 1
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{_unused_udp_port()}", "--non-interactive",
+        f"--state-basedir={tmp_path}", "--default-modules=wp", f"--cmd=wp load {wpl}; wp status",
+        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+    assert proc.stdout is not None
+    output = []
+    try:
+        async with asyncio.timeout(40):
+            while not output or "waypoints" not in output[-1] or "Have" not in output[-1]:
+                line = (await proc.stdout.readline()).decode()
+                assert line, "MAVProxy exited:\n" + "".join(output)
+                output.append(line)
+    finally:
+        proc.terminate()
+        await proc.wait()
+    text = "".join(output)
+    assert f"Loaded {count} waypoints from {wpl}" in text and f"Have {count} of {count} waypoints" in text, text
