@@ -2,7 +2,8 @@
 
 ``check`` loads the mission, checks its plan (autopilot.inspection.checks) and prints a summary;
 ``plan`` checks too, then writes each vehicle's QGroundControl ``.plan`` and WPL 110 ``.waypoints``
-(for ``--firmware px4|ardupilot``, ending with ``--end rtl|land``), ``plan.geojson`` and ``plan.png``.  Errors are ``MissionError``: one line, exit status 2 (autopilot.cli).
+(for ``--firmware px4|ardupilot``, ending with ``--end rtl|land``), ``plan.geojson`` and ``plan.png``.
+Errors are ``MissionError``: one line, exit status 2 (autopilot.cli).
 """
 
 from __future__ import annotations
@@ -29,10 +30,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     plan = sub.add_parser("plan", help="write .plan files, GeoJSON and a map of an inspection mission")
     plan.add_argument("mission", help="mission file (TOML)")
     plan.add_argument("--out", type=Path, default=Path("out"), metavar="DIR", help="output folder (default ./out)")
-    plan.add_argument("--firmware", choices=FIRMWARES, default="px4",
-                      help="autopilot the mission files are for (default px4)")
-    plan.add_argument("--end", choices=MISSION_ENDS, default="rtl",
-                      help="after the last waypoint: return to launch and land there (default), or land on the spot")
+    plan.add_argument(
+        "--firmware", choices=FIRMWARES, default="px4", help="autopilot the mission files are for (default px4)"
+    )
+    plan.add_argument(
+        "--end",
+        choices=MISSION_ENDS,
+        default="rtl",
+        help="after the last waypoint: return to launch and land there (default), or land on the spot",
+    )
     reference = sub.add_parser("reference", help="print the mission file key reference (Markdown)")
     reference.add_argument("--write", action="store_true", help="update docs/missions.md between its markers")
 

@@ -15,7 +15,6 @@ import json
 from pathlib import Path
 
 import numpy as np
-
 from shapely.geometry import Polygon
 from shapely.geometry.polygon import orient
 
@@ -23,8 +22,15 @@ from ..control.trajectory import ReferenceSamples
 from ..mission import Mission
 from .checks import nominal_references
 from .mission_files import plan_document, write_wpl
-from .mission_items import (MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL, MAV_TYPE_GROUND_ROVER, MAV_TYPE_QUADROTOR,
-                            Firmware, MissionEnd, vehicle_items)
+from .mission_items import (
+    MAV_CMD_NAV_WAYPOINT,
+    MAV_FRAME_GLOBAL,
+    MAV_TYPE_GROUND_ROVER,
+    MAV_TYPE_QUADROTOR,
+    Firmware,
+    MissionEnd,
+    vehicle_items,
+)
 from .planner import InspectionPlan
 
 GEOJSON_PATH_STEP_S = 0.5
@@ -56,8 +62,9 @@ def _cruise_mps(mission: Mission, name: str, quad: bool) -> float:
     return float(np.max(np.r_[own.phase_v0, own.phase_v0 + own.phase_dv]))
 
 
-def write_plan_files(mission: Mission, out_dir: Path, firmware: Firmware = "px4",
-                     end: MissionEnd = "rtl") -> list[Path]:
+def write_plan_files(
+    mission: Mission, out_dir: Path, firmware: Firmware = "px4", end: MissionEnd = "rtl"
+) -> list[Path]:
     """``<vehicle>.plan`` and ``<vehicle>.waypoints`` for every vehicle; returns the files written."""
     plan = mission.inspection_plan
     cfg = plan.config
@@ -72,8 +79,7 @@ def write_plan_files(mission: Mission, out_dir: Path, firmware: Firmware = "px4"
         quad = v.type == "quad"
         speed = _cruise_mps(mission, v.name, quad)
         items = vehicle_items(relative, np.degrees(yaw), home[:2], quad, speed, firmware, end)
-        doc = plan_document(items, home, firmware, MAV_TYPE_QUADROTOR if quad else MAV_TYPE_GROUND_ROVER, speed,
-                            fence)
+        doc = plan_document(items, home, firmware, MAV_TYPE_QUADROTOR if quad else MAV_TYPE_GROUND_ROVER, speed, fence)
         path = out_dir / f"{v.name}.plan"
         path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         wpl = out_dir / f"{v.name}.waypoints"
@@ -89,8 +95,10 @@ def _lonlat(plan: InspectionPlan, ne: np.ndarray) -> list[list[float]]:
 
 def _polygon_geometry(plan: InspectionPlan, polygon: Polygon) -> dict:
     """A GeoJSON Polygon of a (north, east) polygon, exterior counter-clockwise and holes clockwise."""
-    lonlat = Polygon(_lonlat(plan, np.asarray(polygon.exterior.coords)),
-                     [_lonlat(plan, np.asarray(ring.coords)) for ring in polygon.interiors])
+    lonlat = Polygon(
+        _lonlat(plan, np.asarray(polygon.exterior.coords)),
+        [_lonlat(plan, np.asarray(ring.coords)) for ring in polygon.interiors],
+    )
     oriented = orient(lonlat, sign=1.0)
     rings = [oriented.exterior, *oriented.interiors]
     return {"type": "Polygon", "coordinates": [[[float(x), float(y)] for x, y in ring.coords] for ring in rings]}
@@ -107,8 +115,12 @@ def plan_geojson(mission: Mission, refs: dict[str, ReferenceSamples]) -> dict:
     for row in plan.park.rows:
         feature("panel_row", _polygon_geometry(plan, row.polygon), row=row.number)
     for trench in plan.trenches:
-        feature("trench", {"type": "LineString", "coordinates": _lonlat(plan, trench.ne_m)}, name=trench.name,
-                rover=trench.rover)
+        feature(
+            "trench",
+            {"type": "LineString", "coordinates": _lonlat(plan, trench.ne_m)},
+            name=trench.name,
+            rover=trench.rover,
+        )
     feature("geofence", _polygon_geometry(plan, plan.geofence), max_altitude_m=plan.config.geofence.max_altitude_m)
     step = max(1, int(round(GEOJSON_PATH_STEP_S / (refs[plan.leader].t[1] - refs[plan.leader].t[0]))))
     for v in mission.vehicles:
@@ -116,11 +128,21 @@ def plan_geojson(mission: Mission, refs: dict[str, ReferenceSamples]) -> dict:
         ll = plan.frame.to_geodetic(ref.pos[::step])
         coords = [[float(lon), float(lat), float(alt)] for lat, lon, alt in ll]
         role = "leader" if v.name == plan.leader else "follower" if v.follow else "trench"
-        feature("planned_path", {"type": "LineString", "coordinates": coords}, vehicle=v.name, vehicle_type=v.type,
-                role=role)
+        feature(
+            "planned_path",
+            {"type": "LineString", "coordinates": coords},
+            vehicle=v.name,
+            vehicle_type=v.type,
+            role=role,
+        )
     ned, _ = vehicle_waypoints(mission, plan.leader)
     for i, (lat, lon, alt) in enumerate(plan.frame.to_geodetic(ned)):
-        feature("leader_waypoint", {"type": "Point", "coordinates": [float(lon), float(lat), float(alt)]}, index=i,
-                vehicle=plan.leader, command=MAV_CMD_NAV_WAYPOINT, frame=MAV_FRAME_GLOBAL)
+        feature(
+            "leader_waypoint",
+            {"type": "Point", "coordinates": [float(lon), float(lat), float(alt)]},
+            index=i,
+            vehicle=plan.leader,
+            command=MAV_CMD_NAV_WAYPOINT,
+            frame=MAV_FRAME_GLOBAL,
+        )
     return {"type": "FeatureCollection", "features": features}
-

@@ -28,37 +28,54 @@ ALTITUDE_MODE_RELATIVE = 1  # QGroundControl's QGroundControlQmlGlobal::Altitude
 
 
 def _plan_item(item: MissionItem, jump_id: int) -> dict:
-    doc: dict = {"type": "SimpleItem", "command": item.command, "frame": item.frame, "params": list(item.params),
-                 "autoContinue": True, "doJumpId": jump_id}
+    doc: dict = {
+        "type": "SimpleItem",
+        "command": item.command,
+        "frame": item.frame,
+        "params": list(item.params),
+        "autoContinue": True,
+        "doJumpId": jump_id,
+    }
     if item.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:
         doc.update({"Altitude": item.params[6], "AltitudeMode": ALTITUDE_MODE_RELATIVE, "AMSLAltAboveTerrain": None})
     return doc
 
 
-def plan_document(items: list[MissionItem], home: tuple[float, float, float], firmware: Firmware,
-                  vehicle_type: int, cruise_mps: float, fence_latlon: np.ndarray) -> dict:
+def plan_document(
+    items: list[MissionItem],
+    home: tuple[float, float, float],
+    firmware: Firmware,
+    vehicle_type: int,
+    cruise_mps: float,
+    fence_latlon: np.ndarray,
+) -> dict:
     """A QGroundControl plan of ``items``; ``home`` lat, lon, AMSL altitude; ``fence_latlon`` (k, 2)."""
     return {
         "fileType": "Plan",
         "version": 1,
         "groundStation": "mavformation",
         "mission": {
-            "version": 2, "firmwareType": MAV_AUTOPILOT[firmware], "vehicleType": vehicle_type,
-            "cruiseSpeed": cruise_mps, "hoverSpeed": cruise_mps, "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
+            "version": 2,
+            "firmwareType": MAV_AUTOPILOT[firmware],
+            "vehicleType": vehicle_type,
+            "cruiseSpeed": cruise_mps,
+            "hoverSpeed": cruise_mps,
+            "globalPlanAltitudeMode": ALTITUDE_MODE_RELATIVE,
             "items": [_plan_item(item, k + 1) for k, item in enumerate(items)],
             "plannedHomePosition": [float(home[0]), float(home[1]), float(home[2])],
         },
-        "geoFence": {"version": 2, "circles": [],
-                     "polygons": [{"version": 1, "inclusion": True,
-                                   "polygon": [[float(a), float(b)] for a, b in fence_latlon]}]},
+        "geoFence": {
+            "version": 2,
+            "circles": [],
+            "polygons": [{"version": 1, "inclusion": True, "polygon": [[float(a), float(b)] for a, b in fence_latlon]}],
+        },
         "rallyPoints": {"version": 2, "points": []},
     }
 
 
 def _mission_item(seq: int, frame: int, command: int, current: int, params) -> mavutil.mavlink.MAVLink_message:
     p1, p2, p3, p4, x, y, z = (float(v) for v in params)
-    return mavutil.mavlink.MAVLink_mission_item_message(0, 0, seq, frame, command, current, 1, p1, p2, p3, p4,
-                                                       x, y, z)
+    return mavutil.mavlink.MAVLink_mission_item_message(0, 0, seq, frame, command, current, 1, p1, p2, p3, p4, x, y, z)
 
 
 def write_wpl(path: Path, items: list[MissionItem], home: tuple[float, float, float]) -> None:

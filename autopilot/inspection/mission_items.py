@@ -12,9 +12,10 @@ as QGroundControl writes them.  Home is never an item here: the ``.plan`` carrie
 
 Firmware differences (PX4: ``mission/mission_block.cpp``; ArduPilot: ``AP_Mission`` and the
 Copter/Rover mission-command pages): PX4 reads ``NAV_WAYPOINT`` / ``NAV_TAKEOFF`` / ``NAV_LAND``
-param 4 as the yaw to hold, so it gets each leg's heading; ArduCopter ignores it (its yaw follows
-``WP_YAW_BEHAVIOR``), so it gets 0 as QGroundControl writes for ArduPilot.  Acceptance radius,
-hold time and pass radius are 0: each firmware's own defaults (``NAV_ACC_RAD``, ``WPNAV_RADIUS``).
+param 4 as the yaw to hold, so it gets each leg's heading; ArduPilot's ``AP_Mission`` keeps only
+param 1 (hold time) of a Copter/Rover ``NAV_WAYPOINT`` (yaw follows ``WP_YAW_BEHAVIOR``), so it
+gets 0.  Acceptance radius, hold time and pass radius are 0: each firmware's own defaults
+(``NAV_ACC_RAD``, ``WPNAV_RADIUS``).
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class MissionItem:
 
     command: int
     frame: int
-    params: tuple[float, float, float, float, float, float, float]
+    params: tuple[float, ...]  # seven
 
     @property
     def position(self) -> tuple[float, float, float]:
@@ -58,32 +59,54 @@ class MissionItem:
 
 
 def _item(command: int, frame: int, *params: float) -> MissionItem:
-    p = tuple(float(v) for v in params)
-    assert len(p) == 7
-    return MissionItem(command, frame, p)  # type: ignore[arg-type]
+    assert len(params) == 7
+    return MissionItem(command, frame, tuple(float(v) for v in params))
 
 
-def vehicle_items(points: np.ndarray, yaw_deg: np.ndarray, home_latlon: tuple[float, float], quad: bool,
-                  speed_mps: float, firmware: Firmware, end: MissionEnd) -> list[MissionItem]:
+def vehicle_items(
+    points: np.ndarray,
+    yaw_deg: np.ndarray,
+    home_latlon: tuple[float, float],
+    quad: bool,
+    speed_mps: float,
+    firmware: Firmware,
+    end: MissionEnd,
+) -> list[MissionItem]:
     """The mission of one vehicle (see the module docstring).
 
     ``points`` (n, 3): lat, lon (deg), altitude relative to home (m) of its waypoints; ``yaw_deg``
     the heading of the leg each one starts; ``home_latlon`` its start on the ground.
     """
+
     def yaw(k: int) -> float:
         return float(yaw_deg[k]) % 360.0 if firmware == "px4" else 0.0
 
     items = []
     if quad:
-        items.append(_item(MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, yaw(0), *home_latlon,
-                           points[0, 2]))
-    items.append(_item(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, SPEED_TYPE_GROUND, speed_mps,
-                       THROTTLE_NO_CHANGE, 0, 0, 0, 0))
-    items += [_item(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, yaw(k), lat, lon, alt)
-              for k, (lat, lon, alt) in enumerate(points)]
+        items.append(
+            _item(MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, yaw(0), *home_latlon, points[0, 2])
+        )
+    items.append(
+        _item(MAV_CMD_DO_CHANGE_SPEED, MAV_FRAME_MISSION, SPEED_TYPE_GROUND, speed_mps, THROTTLE_NO_CHANGE, 0, 0, 0, 0)
+    )
+    items += [
+        _item(MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, yaw(k), lat, lon, alt)
+        for k, (lat, lon, alt) in enumerate(points)
+    ]
     if end == "rtl":
         items.append(_item(MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_FRAME_MISSION, 0, 0, 0, 0, 0, 0, 0))
     elif quad:  # land where the last waypoint is, on the ground (altitude 0 above the flat home)
-        items.append(_item(MAV_CMD_NAV_LAND, MAV_FRAME_GLOBAL_RELATIVE_ALT, 0, 0, 0, yaw(len(points) - 1),
-                           points[-1, 0], points[-1, 1], 0.0))
+        items.append(
+            _item(
+                MAV_CMD_NAV_LAND,
+                MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                0,
+                0,
+                0,
+                yaw(len(points) - 1),
+                points[-1, 0],
+                points[-1, 1],
+                0.0,
+            )
+        )
     return items

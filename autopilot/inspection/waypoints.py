@@ -63,8 +63,12 @@ def _amsl(frame, lat: float, lon: float, alt: float, home_alt: float, where: str
 
 
 def _number(value, where: str) -> float:
-    if (isinstance(value, bool) or not isinstance(value, (int, float)) or abs(value) > MAX_MAGNITUDE
-            or not math.isfinite(value)):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, float))
+        or abs(value) > MAX_MAGNITUDE
+        or not math.isfinite(value)
+    ):
         raise ConfigError(f"{where}: expected a finite number of magnitude <= {MAX_MAGNITUDE:g}, got {value!r:.60}")
     return float(value)
 
@@ -77,7 +81,7 @@ def _param(value) -> float:
 
 def _read_plan(doc: dict, where: str) -> MissionFile:
     if doc.get("fileType") != "Plan" or not isinstance(doc.get("mission"), dict):
-        raise ConfigError(f"{where}: not a QGroundControl plan (expected fileType \"Plan\" and a mission)")
+        raise ConfigError(f'{where}: not a QGroundControl plan (expected fileType "Plan" and a mission)')
     mission = doc["mission"]
     home = mission.get("plannedHomePosition")
     if not isinstance(home, list) or len(home) != 3:
@@ -100,18 +104,20 @@ def _plan_item(entry: Any, key: str, home_alt: float) -> tuple[MissionItem, Poin
     """One SimpleItem of a .plan and its AMSL point (None for an item that is not on the path)."""
     if not isinstance(entry, dict) or entry.get("type") != "SimpleItem":
         kind = entry.get("complexItemType", entry.get("type")) if isinstance(entry, dict) else entry
-        raise ConfigError(f"{key}: only SimpleItem waypoints are supported, got {kind!r} "
-                          "(convert surveys and corridors to waypoints in QGroundControl)")
+        raise ConfigError(
+            f"{key}: only SimpleItem waypoints are supported, got {kind!r} "
+            "(convert surveys and corridors to waypoints in QGroundControl)"
+        )
     params = entry.get("params")
     if not isinstance(params, list) or len(params) != 7:
         raise ConfigError(f"{key}.params: expected 7 values")
-    command, frame = entry.get("command"), entry.get("frame")
+    command: Any = entry.get("command")
+    frame: Any = entry.get("frame")
     if not _is_path_point(command, key):
-        return MissionItem(int(command), frame if isinstance(frame, int) else -1,
-                           tuple(_param(v) for v in params)), None  # type: ignore[arg-type]
+        return MissionItem(int(command), frame if isinstance(frame, int) else -1, tuple(map(_param, params))), None
     lat, lon, alt = (_number(params[k], f"{key}.params[{k}]") for k in (4, 5, 6))
     point = _amsl(frame, lat, lon, alt, home_alt, key)
-    return MissionItem(command, frame, (*(_param(v) for v in params[:4]), lat, lon, alt)), point
+    return MissionItem(MAV_CMD_NAV_WAYPOINT, int(frame), (*map(_param, params[:4]), lat, lon, alt)), point
 
 
 def _read_wpl(text: str, where: str) -> MissionFile:
@@ -123,15 +129,18 @@ def _read_wpl(text: str, where: str) -> MissionFile:
             continue
         fields = line.split()
         if len(fields) != 12:
-            raise ConfigError(f"{where}:{n}: expected 12 fields (seq current frame command p1-p4 lat lon alt "
-                              f"autocontinue), got {len(fields)}")
+            raise ConfigError(
+                f"{where}:{n}: expected 12 fields (seq current frame command p1-p4 lat lon alt "
+                f"autocontinue), got {len(fields)}"
+            )
         try:
             values = [float(f) for f in fields]
         except ValueError:
             raise ConfigError(f"{where}:{n}: expected numbers, got {line.strip()!r}") from None
         if not all(math.isfinite(v) and abs(v) <= MAX_MAGNITUDE for v in values):
-            raise ConfigError(f"{where}:{n}: expected finite numbers of magnitude <= {MAX_MAGNITUDE:g}, "
-                              f"got {line.strip()[:60]!r}")
+            raise ConfigError(
+                f"{where}:{n}: expected finite numbers of magnitude <= {MAX_MAGNITUDE:g}, got {line.strip()[:60]!r}"
+            )
         rows.append((n, values))
     if not rows:
         raise ConfigError(f"{where}: no waypoints after the {WPL_HEADER} header")
@@ -139,7 +148,7 @@ def _read_wpl(text: str, where: str) -> MissionFile:
     items, points = [], []
     for n, v in rows[1:]:
         command, frame = int(v[3]), int(v[2])
-        items.append(MissionItem(command, frame, tuple(v[4:11])))  # type: ignore[arg-type]
+        items.append(MissionItem(command, frame, tuple(v[4:11])))
         if _is_path_point(command, f"{where}:{n}"):
             points.append(_amsl(frame, v[8], v[9], v[10], home_alt, f"{where}:{n}"))
     return MissionFile(tuple(items), tuple(points), home_alt)
@@ -170,8 +179,9 @@ def _read_geojson(doc: dict, where: str) -> MissionFile:
     limits.check_count(len(features), limits.MAX_PLAN_ITEMS, f"{where}: features", "features")
     found = [w for i, f in enumerate(features) if (w := _waypoint_feature(f, f"{where}: features[{i}]"))]
     if not found:
-        raise ConfigError(f"{where}: no Point features of kind \"{GEOJSON_WAYPOINT_KIND}\" (as `mission plan` "
-                          "writes them)")
+        raise ConfigError(
+            f'{where}: no Point features of kind "{GEOJSON_WAYPOINT_KIND}" (as `mission plan` writes them)'
+        )
     found.sort(key=lambda w: w[0])
     items = tuple(item for _, item in found)
     return MissionFile(items, tuple(i.position for i in items if i.command == MAV_CMD_NAV_WAYPOINT), None)
@@ -188,10 +198,12 @@ def read_mission_file(path: Path, key: str) -> MissionFile:
         if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
             return _read_geojson(doc, where)
         if not isinstance(doc, dict):
-            raise ConfigError(f"{where}: not a QGroundControl plan (expected fileType \"Plan\" and a mission)")
+            raise ConfigError(f'{where}: not a QGroundControl plan (expected fileType "Plan" and a mission)')
         return _read_plan(doc, where)
-    raise ConfigError(f"{where}: expected a QGroundControl .plan (JSON), a '{WPL_HEADER}' waypoint file or a "
-                      "GeoJSON FeatureCollection")
+    raise ConfigError(
+        f"{where}: expected a QGroundControl .plan (JSON), a '{WPL_HEADER}' waypoint file or a "
+        "GeoJSON FeatureCollection"
+    )
 
 
 def read_waypoint_file(path: Path, frame: LocalFrame, key: str) -> np.ndarray:

@@ -28,6 +28,7 @@ def _ring(ne: list[tuple[float, float]], ccw: bool) -> list[list[float]]:
 
 def _rows_geojson(exterior_ccw: bool) -> dict:
     """Three 30 m x 3 m rows 6 m apart; the middle one has a 2 m x 1 m hole wound against its exterior."""
+
     def row(east: float) -> list[tuple[float, float]]:
         return [(0.0, east - 1.5), (30.0, east - 1.5), (30.0, east + 1.5), (0.0, east + 1.5)]
 

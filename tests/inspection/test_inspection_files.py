@@ -61,8 +61,11 @@ def test_plan_round_trip(small_plan: Path, tmp_path: Path):
     """Our leader .plan, imported as leader_path_file, gives the same waypoints and the same path."""
     original = load_mission(MISSIONS / "solar-small.toml")
     (tmp_path / "lead.plan").write_text((small_plan / "lead.plan").read_text())
-    text = (MISSIONS / "solar-small.toml").read_text().replace("[inspection]\n",
-                                                               '[inspection]\nleader_path_file = "lead.plan"\n')
+    text = (
+        (MISSIONS / "solar-small.toml")
+        .read_text()
+        .replace("[inspection]\n", '[inspection]\nleader_path_file = "lead.plan"\n')
+    )
     imported = load_mission(write_mission(tmp_path, text))
     a, b = original.inspection_plan.paths["lead"], imported.inspection_plan.paths["lead"]
     assert imported.inspection_plan.passes == 0
@@ -82,13 +85,17 @@ def test_wpl_import(tmp_path: Path):
     lat1, lon1, _ = pymap3d.ned2geodetic(50.0, 10.0, 0.0, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
     lat2, lon2, _ = pymap3d.ned2geodetic(50.0, 30.0, 0.0, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
     path = tmp_path / "mission.waypoints"
-    path.write_text(_wpl([
-        (0, 1, 0, 16, 0, 0, 0, 0, ORIGIN.lat_deg, ORIGIN.lon_deg, home_alt, 1),  # home
-        (1, 0, 3, 22, 0, 0, 0, 0, 0, 0, 10, 1),  # takeoff: skipped
-        (2, 0, 3, 16, 0, 0, 0, 0, lat1, lon1, 10, 1),  # 10 m above home
-        (3, 0, 0, 178, 1, 4, -1, 0, 0, 0, 0, 1),  # DO_CHANGE_SPEED: skipped
-        (4, 0, 0, 16, 0, 0, 0, 0, lat2, lon2, 515, 1),  # 515 m AMSL
-    ]))
+    path.write_text(
+        _wpl(
+            [
+                (0, 1, 0, 16, 0, 0, 0, 0, ORIGIN.lat_deg, ORIGIN.lon_deg, home_alt, 1),  # home
+                (1, 0, 3, 22, 0, 0, 0, 0, 0, 0, 10, 1),  # takeoff: skipped
+                (2, 0, 3, 16, 0, 0, 0, 0, lat1, lon1, 10, 1),  # 10 m above home
+                (3, 0, 0, 178, 1, 4, -1, 0, 0, 0, 0, 1),  # DO_CHANGE_SPEED: skipped
+                (4, 0, 0, 16, 0, 0, 0, 0, lat2, lon2, 515, 1),  # 515 m AMSL
+            ]
+        )
+    )
     ned = read_waypoint_file(path, FRAME, "key")
     np.testing.assert_allclose(ned, [[50.0, 10.0, -22.0], [50.0, 30.0, -27.0]], atol=0.01)
 
@@ -97,10 +104,17 @@ def test_plan_import_skips_and_refuses(tmp_path: Path):
     def item(command, frame, lat, lon, alt, kind="SimpleItem"):
         return {"type": kind, "command": command, "frame": frame, "params": [0, 0, 0, None, lat, lon, alt]}
 
-    items = [item(22, 3, 0, 0, 10), item(16, 3, 47.3978, 8.5456, 10), item(16, 6, 47.3979, 8.5456, 12),
-             item(20, 2, 0, 0, 0)]
-    doc = {"fileType": "Plan", "version": 1,
-           "mission": {"plannedHomePosition": [ORIGIN.lat_deg, ORIGIN.lon_deg, 488.0], "items": items}}
+    items = [
+        item(22, 3, 0, 0, 10),
+        item(16, 3, 47.3978, 8.5456, 10),
+        item(16, 6, 47.3979, 8.5456, 12),
+        item(20, 2, 0, 0, 0),
+    ]
+    doc = {
+        "fileType": "Plan",
+        "version": 1,
+        "mission": {"plannedHomePosition": [ORIGIN.lat_deg, ORIGIN.lon_deg, 488.0], "items": items},
+    }
     path = tmp_path / "a.plan"
     path.write_text(json.dumps(doc))
     ned = read_waypoint_file(path, FRAME, "key")
@@ -139,15 +153,22 @@ def test_geojson_multipolygon_rows(tmp_path: Path):
         ne = [(0.0, east - 1.5), (30.0, east - 1.5), (30.0, east + 1.5), (0.0, east + 1.5), (0.0, east - 1.5)]
         return [[lon, lat] for lat, lon, _ in FRAME.to_geodetic([(n, e, 0.0) for n, e in ne])]
 
-    doc = {"type": "FeatureCollection", "features": [
-        {"type": "Feature", "properties": {},
-         "geometry": {"type": "MultiPolygon", "coordinates": [[ring(0.0)], [ring(12.0)]]}},
-        {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [ring(6.0)]}},
-    ]}
+    doc = {
+        "type": "FeatureCollection",
+        "features": [
+            {
+                "type": "Feature",
+                "properties": {},
+                "geometry": {"type": "MultiPolygon", "coordinates": [[ring(0.0)], [ring(12.0)]]},
+            },
+            {"type": "Feature", "properties": {}, "geometry": {"type": "Polygon", "coordinates": [ring(6.0)]}},
+        ],
+    }
     (tmp_path / "rows.geojson").write_text(json.dumps(doc))
-    text = BASE_MISSION.replace("rows = 4\nrow_length_m = 30.0\nrow_pitch_m = 6.0\n"
-                                "panel_width_m = 4.0\ntilt_deg = 25.0\n",
-                                'geojson = "rows.geojson"\n')
+    text = BASE_MISSION.replace(
+        "rows = 4\nrow_length_m = 30.0\nrow_pitch_m = 6.0\npanel_width_m = 4.0\ntilt_deg = 25.0\n",
+        'geojson = "rows.geojson"\n',
+    )
     park = load_mission(write_mission(tmp_path, text)).inspection_plan.park
     assert [r.number for r in park.rows] == [1, 2, 3]
     assert park.pitch_m == pytest.approx(6.0, abs=1e-3)

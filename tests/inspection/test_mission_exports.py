@@ -174,9 +174,17 @@ async def test_mavproxy_wp_load_offline(request, case: str, tmp_path: Path):
     wpl = request.getfixturevalue(case) / "lead.waypoints"
     count = len(wpl.read_text().splitlines()) - 1
     proc = await asyncio.create_subprocess_exec(
-        sys.executable, MAVPROXY, f"--master=udpout:127.0.0.1:{_unused_udp_port()}", "--non-interactive",
-        f"--state-basedir={tmp_path}", "--default-modules=wp", f"--cmd=wp load {wpl}; wp status",
-        stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+        sys.executable,
+        MAVPROXY,
+        f"--master=udpout:127.0.0.1:{_unused_udp_port()}",
+        "--non-interactive",
+        f"--state-basedir={tmp_path}",
+        "--default-modules=wp",
+        f"--cmd=wp load {wpl}; wp status",
+        stdout=asyncio.subprocess.PIPE,
+        stderr=asyncio.subprocess.STDOUT,
+        cwd=tmp_path,
+    )
     assert proc.stdout is not None
     output = []
     try:
