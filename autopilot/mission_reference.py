@@ -90,7 +90,7 @@ DOCS = {
     "AxisGains.k_term": "sliding surface: terminal term gain", "AxisGains.gamma": "terminal exponent, in (0, 1)",
     "AxisGains.kd_sqrt": "super-twisting sig(S)^0.5 gain", "AxisGains.kd_int": "super-twisting integral gain",
     "AxisGains.zeta": "adaptation rate", "AxisGains.guard": "terminal term guard (> 0)",
-    "AxisGains.d_min": "adaptive bound, lower", "AxisGains.d_max": "adaptive bound, upper (>= d_min)",
+    "AxisGains.d_min": "projection (47): lower bound of D̂", "AxisGains.d_max": "projection (47): upper bound of D̂ (>= d_min)",
     "AxisGains.v_limit": "integral state limit", "UgvGains.k_x": "rover kinematic gain (x)",
     "UgvGains.k_y": "rover kinematic gain (y)", "UgvGains.l_u": "rover dynamic saturation (u)",
     "UgvGains.l_w": "rover dynamic saturation (w)", "UgvGains.k_u": "rover dynamic gain (u)",

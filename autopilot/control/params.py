@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -123,6 +124,9 @@ QUAD_KF = 13
 QUAD_N = 14
 
 
+_ADAPTATION_CODES = {"69": smc.ADAPT_SLIDING, "45": smc.ADAPT_LYAPUNOV, "off": smc.ADAPT_OFF}
+
+
 @dataclass(frozen=True)
 class AxisGains:
     """Gains of one sliding-surface + super-twisting axis (see ``smc.sts_axis``)."""
@@ -137,10 +141,12 @@ class AxisGains:
     guard: float = 1e-3
     d_min: float = -50.0
     d_max: float = 50.0
-    adapt_law: str = "sliding"  # "sliding" (69) or "lyapunov" (45)
+    adaptation: Literal["69", "45", "off"] = "69"  # adaptive law: "69" D' = -zeta S, "45" D' = -zeta q^T eta, "off" D = 0
     v_limit: float = 50.0
     implicit: bool = False  # implicit discretisation of the sig(S)^0.5 term (smc.implicit_sqrt_term)
     kd_lin: float = 0.0  # linear reaching term (Moreno's generalised super twisting); not in the paper
+    terminal: bool = True  # ablation: false drops the terminal term (a linear surface with the same k_e)
+    twisting: bool = True  # ablation: false drops the super-twisting terms sig(S)^0.5 and v
 
     def __post_init__(self) -> None:
         if not self.k_ed > 0.0:
@@ -151,8 +157,8 @@ class AxisGains:
             raise ValueError(f"guard must be > 0, got {self.guard}")
         if not self.d_min <= self.d_max:
             raise ValueError(f"d_min must be <= d_max, got {self.d_min} > {self.d_max}")
-        if self.adapt_law not in ("sliding", "lyapunov"):
-            raise ValueError(f"adapt_law must be 'sliding' or 'lyapunov', got {self.adapt_law!r}")
+        if self.adaptation not in _ADAPTATION_CODES:
+            raise ValueError(f"adaptation must be '69', '45' or 'off', got {self.adaptation!r}")
         for name in ("k_e", "k_term", "kd_sqrt", "kd_int", "zeta", "v_limit", "kd_lin"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -187,10 +193,12 @@ class AxisGains:
         g[smc.AXIS_ZETA] = self.zeta
         g[smc.AXIS_D_MIN] = self.d_min
         g[smc.AXIS_D_MAX] = self.d_max
-        g[smc.AXIS_ADAPT_LAW] = smc.ADAPT_LYAPUNOV if self.adapt_law == "lyapunov" else smc.ADAPT_SLIDING
+        g[smc.AXIS_ADAPT_LAW] = _ADAPTATION_CODES[self.adaptation]
         g[smc.AXIS_V_LIMIT] = self.v_limit
         g[smc.AXIS_IMPLICIT] = 1.0 if self.implicit else 0.0
         g[smc.AXIS_KD_LIN] = self.kd_lin
+        g[smc.AXIS_TERMINAL] = 1.0 if self.terminal else 0.0
+        g[smc.AXIS_TWISTING] = 1.0 if self.twisting else 0.0
         return g
 
 

@@ -11,6 +11,11 @@ One *axis* tracks a scalar reference r(t) with a double-integrator-like plant ``
     v' = -(kd_int/k_ed) sgn(S)                                    (28), (35), (43)
     D_hat' = proj(-zeta S / k_ed)     (69)   or   proj(-zeta q^T eta)   (45), projection (47)
 
+Ablation switches (entries of the gains vector, so one compiled kernel runs every variant):
+``AXIS_TERMINAL = 0`` drops ``k_t sig(e)^gamma`` (a linear surface with the same k_e),
+``AXIS_TWISTING = 0`` drops ``sig(S)^0.5`` and ``v`` (v stays 0; law (45) still reads tau1, tau2 from
+the gains), ``AXIS_ADAPT_LAW = ADAPT_OFF`` keeps D_hat at 0.
+
 ``sig(x)^p = |x|^p sign(x)`` for every fractional power of a signed quantity.  The terminal term
 ``sig(e)^gamma`` is replaced inside a guard band ``|e| < guard`` by the odd cubic that matches it in
 value and slope at ``|e| = guard`` (a C1 blend), so that its derivative ``dsig`` -- singular as
@@ -43,15 +48,18 @@ AXIS_ADAPT_LAW = 10  # 0: (69) D' = -zeta S, 1: (45) D' = -zeta q^T eta
 AXIS_V_LIMIT = 11  # anti-windup bound on the super-twisting integral |v|
 AXIS_IMPLICIT = 12  # 1: implicit (backward Euler) discretisation of the sig(S)^0.5 term
 AXIS_KD_LIN = 13  # linear reaching term on S (generalised super twisting); 0 in the paper
-AXIS_N = 14
+AXIS_TERMINAL = 14  # ablation: 1 terminal term on, 0 off (linear surface with the same k_e)
+AXIS_TWISTING = 15  # ablation: 1 super twisting on, 0 off (no sig(S)^0.5 term, no integral v)
+AXIS_N = 16
 
 # State vector of one axis.
 STATE_V = 0
 STATE_D_HAT = 1
 STATE_N = 2
 
-ADAPT_SLIDING = 0.0
-ADAPT_LYAPUNOV = 1.0
+ADAPT_SLIDING = 0.0  # (69)
+ADAPT_LYAPUNOV = 1.0  # (45)
+ADAPT_OFF = 2.0  # ablation: D_hat stays at 0 whatever zeta
 
 
 @jit
@@ -130,7 +138,7 @@ def sts_axis(e, e_dot, ref_acc, state, g, dt, adapt):
     """
     k_e = g[AXIS_K_E]
     k_ed = g[AXIS_K_ED]
-    k_t = g[AXIS_K_TERM]
+    k_t = g[AXIS_K_TERM] if g[AXIS_TERMINAL] != 0.0 else 0.0
     if k_t != 0.0:
         f, df = terminal(e, g[AXIS_GAMMA], g[AXIS_GUARD])
     else:
@@ -143,25 +151,30 @@ def sts_axis(e, e_dot, ref_acc, state, g, dt, adapt):
         s_half = implicit_sqrt_term(s, dt * g[AXIS_KD_SQRT])
     else:
         s_half = sig(s, 0.5)
-    u = (
-        ref_acc
-        - (k_e / k_ed) * e_dot
-        - (k_t / k_ed) * df * e_dot
-        - (g[AXIS_KD_SQRT] / k_ed) * s_half
-        - (g[AXIS_KD_LIN] / k_ed) * s
-        + v
-        + d_hat
-    )
+    twisting = g[AXIS_TWISTING] != 0.0
+    if twisting:
+        u = (
+            ref_acc
+            - (k_e / k_ed) * e_dot
+            - (k_t / k_ed) * df * e_dot
+            - (g[AXIS_KD_SQRT] / k_ed) * s_half
+            - (g[AXIS_KD_LIN] / k_ed) * s
+            + v
+            + d_hat
+        )
+    else:
+        u = ref_acc - (k_e / k_ed) * e_dot - (k_t / k_ed) * df * e_dot - (g[AXIS_KD_LIN] / k_ed) * s + d_hat
     if adapt:
-        v_limit = g[AXIS_V_LIMIT]
-        v = v - (g[AXIS_KD_INT] / k_ed) * sgn(s) * dt
-        if v > v_limit:
-            v = v_limit
-        elif v < -v_limit:
-            v = -v_limit
-        state[STATE_V] = v
+        if twisting:
+            v_limit = g[AXIS_V_LIMIT]
+            v = v - (g[AXIS_KD_INT] / k_ed) * sgn(s) * dt
+            if v > v_limit:
+                v = v_limit
+            elif v < -v_limit:
+                v = -v_limit
+            state[STATE_V] = v
         zeta = g[AXIS_ZETA]
-        if zeta != 0.0:
+        if zeta != 0.0 and g[AXIS_ADAPT_LAW] != ADAPT_OFF:
             if g[AXIS_ADAPT_LAW] == ADAPT_LYAPUNOV:
                 tau1 = g[AXIS_KD_SQRT] / k_ed
                 tau2 = g[AXIS_KD_INT] / k_ed

@@ -26,6 +26,7 @@ def sts_gains(*, implicit: float = 0.0) -> np.ndarray:
     g[smc.AXIS_KD_SQRT], g[smc.AXIS_KD_INT], g[smc.AXIS_KD_LIN] = 1.2, 0.9, 0.3
     g[smc.AXIS_ZETA], g[smc.AXIS_D_MIN], g[smc.AXIS_D_MAX] = 0.4, -5.0, 5.0
     g[smc.AXIS_ADAPT_LAW], g[smc.AXIS_V_LIMIT], g[smc.AXIS_IMPLICIT] = smc.ADAPT_SLIDING, 10.0, implicit
+    g[smc.AXIS_TERMINAL], g[smc.AXIS_TWISTING] = 1.0, 1.0
     return g
 
 

@@ -104,7 +104,7 @@ def test_guard_for_slope_sets_the_slope_at_zero():
 
 
 @pytest.mark.parametrize("bad", [{"k_ed": 0.0}, {"gamma": 1.0}, {"guard": 0.0}, {"d_min": 1.0, "d_max": 0.0},
-                                 {"kd_sqrt": -1.0}, {"adapt_law": "other"}])
+                                 {"kd_sqrt": -1.0}, {"adaptation": "other"}])
 def test_axis_gains_reject_ill_formed_values(bad):
     kwargs = {"k_e": 1.0, "k_ed": 1.0, "k_term": 0.0, "gamma": 0.5, "kd_sqrt": 1.0, "kd_int": 1.0} | bad
     with pytest.raises(ValueError):
