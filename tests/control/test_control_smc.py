@@ -1,5 +1,6 @@
 """The shared sliding-surface / super-twisting piece: fractional powers, guard band, projection."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -82,19 +83,66 @@ def test_projection_stops_adaptation_at_the_bounds():
     assert state[smc.STATE_D_HAT] == -1.0
 
 
-def test_adaptive_estimate_converges_to_minus_the_disturbance():
-    """Double integrator q'' = u + d with a constant d: D_hat -> -d, error -> 0 (69)."""
-    g = TUNED_POSITION.x.pack()
+def _constant_disturbance(axis: AxisGains, d: float, seconds: float, dt: float = 1e-3) -> list[tuple[float, ...]]:
+    """Double integrator q'' = u + d from rest; (t, D_hat, v, q) once a second and at the end."""
+    g = axis.pack()
     state = np.zeros(smc.STATE_N)
     q = qd = 0.0
-    d = 1.5
-    dt = 1e-3
-    for _ in range(20000):
+    out = []
+    steps_per_s = round(1.0 / dt)
+    for k in range(round(seconds / dt)):
         u, _ = smc.sts_axis(q, qd, 0.0, state, g, dt, True)
         qd += (u + d) * dt
         q += qd * dt
+        if (k + 1) % (steps_per_s // 4) == 0:
+            out.append(((k + 1) * dt, state[smc.STATE_D_HAT], state[smc.STATE_V], q))
+    return out
+
+
+def test_adaptive_estimate_69_alone_carries_the_disturbance():
+    """(69) with the super-twisting terms off: D_hat alone must carry a constant d.
+
+    With twisting off the equivalent control cancels every e' term of S' (terminal or not), so
+    S' = -(kd_lin/k_ed) S + D_hat + d and D_hat' = -zeta S / k_ed: a linear loop whose only
+    equilibrium is S = 0, D_hat = -d.  The tuned gains (k_ed = 1, kd_lin = 6, zeta = 9) put it at
+    (s + 3)^2, so from rest S = d t e^(-3t) and D_hat(t) = -d [1 - (1 + 3t) e^(-3t)]: the bound
+    below is that closed form (forward Euler at 1 ms adds < 1 %).  zeta = 0 leaves D_hat = 0 (off
+    by 1.5 at 5 s) and a steady error d / (kd_lin 2 k_e) = 4.2 cm (inside the guard band the blend
+    doubles the slope of S).  The earlier form of this test checked D_hat + v, which the
+    super-twisting integral v alone satisfies: it passed with zeta = 0 (v = -1.498).
+    """
+    d = 1.5
+    axis = dataclasses.replace(TUNED_POSITION.x, twisting=False)
+    assert (axis.k_ed, axis.kd_lin, axis.zeta) == (1.0, 6.0, 9.0)  # the poles the closed form assumes
+    for t, d_hat, v, q in _constant_disturbance(axis, d, 5.0):
+        expected = -d * (1.0 - (1.0 + 3.0 * t) * math.exp(-3.0 * t))
+        assert d_hat == pytest.approx(expected, abs=0.01 * d), t
+        assert v == 0.0
+    assert abs(d_hat + d) <= 0.01 * d  # 5 s: (1 + 15) e^-15 = 5e-6 of d in continuous time
     assert abs(q) < 1e-3
-    assert state[smc.STATE_D_HAT] + state[smc.STATE_V] == pytest.approx(-d, abs=0.02)
+
+
+def test_adaptive_law_45_moves_the_disturbance_from_v_into_d_hat():
+    """(45) D_hat' = -zeta q^T eta, q^T = (2 tau2 + tau1^2/2, -tau1/2), eta = (sig(S)^0.5, v).
+
+    Averaged over the sliding regime sig(S)^0.5 -> 0, so D_hat stops only when v -> 0: (45) hands
+    the whole of a constant d to D_hat (full tuned law, super twisting on), where (69) leaves most
+    of it in v (D_hat = -0.38 of d = 1.5, v = -1.12).  Adaptation off: D_hat = 0, v carries d.
+    """
+    d = 1.5
+    law45 = _constant_disturbance(dataclasses.replace(TUNED_POSITION.x, adaptation="45"), d, 10.0)
+    for t, d_hat, v, _ in law45:
+        if t >= 5.0:
+            assert abs(d_hat + d) <= 0.02 * d, t
+            assert abs(v) <= 0.02 * d, t
+    assert abs(law45[-1][3]) < 1e-3
+    *_, (_, d_hat69, v69, q69) = _constant_disturbance(TUNED_POSITION.x, d, 10.0)
+    assert d_hat69 + v69 == pytest.approx(-d, abs=0.02)  # (69): the total compensation is right ...
+    assert abs(d_hat69) < 0.5 * d  # ... but v carries most of it
+    assert abs(q69) < 1e-3
+    *_, (_, d_hat_off, v_off, _) = _constant_disturbance(dataclasses.replace(TUNED_POSITION.x, adaptation="off"), d, 10.0)
+    assert d_hat_off == 0.0
+    assert v_off == pytest.approx(-d, abs=0.02)
 
 
 def test_guard_for_slope_sets_the_slope_at_zero():
