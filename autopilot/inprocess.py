@@ -24,6 +24,7 @@ from .control.formation import REF_VEL
 from .control.params import QuadParams
 from .control.smc import STATE_N
 from .control.ugv import UGV_N, UGV_THETA
+from .errors import UserError
 from .formation_loop import FormationLoop
 from .mission import Mission, start_positions
 
@@ -135,6 +136,8 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     log_every = max(1, int(round(PHYSICS_HZ / LOG_HZ)))
     loop = FormationLoop.from_mission(mission, controller=controller, gains=gains,
                                       rate_hz=PHYSICS_HZ / ctrl_every)
+    if predict_horizon_s > 0.0 and (refused := loop.position.delay_compensation_refused(mission.gain_set(gains))):
+        raise UserError(refused)
     vehicles = loop.vehicles
     rovers = [i for i, v in enumerate(vehicles) if v.type == "rover"]
     arr = K.KernelArrays(len(vehicles) - len(rovers), len(rovers), len(vehicles), delay_steps + 2,

@@ -103,6 +103,9 @@ def run(args: argparse.Namespace) -> int:
     controllers = list(controller_names()) if all_controllers else [mission.resolve_controller(args.controller)]
     rate = mission.resolve_rate_hz("simulate", args.rate)
     gains = mission.resolve_gains("simulate", args.gains)
+    for c in controllers if args.compensate_delay else ():
+        if refused := get_controller(c).delay_compensation_refused(mission.gain_set(gains)):
+            raise UserError(f"--compensate-delay: {refused}")
     results, runs, raw = run_simulation(mission, controllers, gains=gains, rate_hz=rate, delay_ms=args.delay_ms,
                                         seed=args.seed, console=console, show_progress=console.is_terminal,
                                         compensate_delay=args.compensate_delay)

@@ -29,7 +29,7 @@ from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
 
-from autopilot.control.registry import controller_names
+from autopilot.control.registry import controller_names, get_controller
 from autopilot.errors import UserError
 from autopilot.mission import Mission, load_mission
 from autopilot.output_dir import run_dir
@@ -110,9 +110,13 @@ def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
     if not low <= rate_hz <= high:
         where = "--rate" if args.rate is not None else f"{mission.source}: rate_hz (fly's loop rate)"
         raise UserError(f"{where}: expected a rate in {low:g}..{high:g} Hz, got {rate_hz:g}")
-    return FlyOptions(controller=mission.resolve_controller(args.controller),
-                      gains=mission.resolve_gains("fly", args.gains), rate_hz=rate_hz,
-                      delay_compensation=not args.no_delay_compensation)
+    options = FlyOptions(controller=mission.resolve_controller(args.controller),
+                         gains=mission.resolve_gains("fly", args.gains), rate_hz=rate_hz,
+                         delay_compensation=not args.no_delay_compensation)
+    refused = get_controller(options.controller).delay_compensation_refused(mission.gain_set(options.gains))
+    if options.delay_compensation and refused:
+        raise UserError(f"fly: {refused} (fly compensates by default: --no-delay-compensation)")
+    return options
 
 
 def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from autopilot.control.formation import REF_POS
 from autopilot.control.loop import M_N, M_POS
+from autopilot.errors import UserError
 from autopilot.formation_loop import FormationLoop
 from autopilot.mission import Mission
 
@@ -67,6 +68,9 @@ class Companion(FlightScript, Policies, ControlTick):
         self.loop = FormationLoop.from_mission(mission, controller=options.controller,
                                                gains=mission.resolve_gains("fly", options.gains),
                                                rate_hz=options.rate_hz)
+        refused = self.loop.position.delay_compensation_refused(mission.gain_set(self.loop.gains))
+        if options.delay_compensation and refused:
+            raise UserError(f"fly: {refused} (FlyOptions.delay_compensation)")
         self.altitude_shift_m = raise_references(self.loop, mission)
         self.crafts = self._crafts(targets, origins, rover_point_reported)
         self._origins_known = origins is not None

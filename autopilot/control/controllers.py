@@ -48,6 +48,19 @@ def _pid_gains(gain_set: GainSet) -> np.ndarray:
     return gain_set.pid.pack()
 
 
+def _pid_compensation_refusal(gain_set: GainSet) -> str:
+    """The cascade's D term differentiates the velocity error; fed the predicted velocity v + a h
+    (``loop.predict_measurements``) it differentiates its own last command: a feedback of gain
+    ``xy_vel_d h / dt`` on the command's increments (4 at 1 kHz and 20 ms, 0.4 at 100 Hz and 20 ms),
+    which diverges once it exceeds about (1 - xy_vel_p h) / 2 (docs/control.md, "Delay compensation")."""
+    pid = gain_set.pid
+    if pid.xy_vel_d > 0.0 or pid.z_vel_d > 0.0:
+        return ("delay compensation is refused for the PID cascade with a D term (xy_vel_d, z_vel_d > 0): it "
+                "differentiates the predicted velocity and diverges; set [gains.pid] xy_vel_d = 0 and z_vel_d = 0, "
+                "or run without compensation")
+    return ""
+
+
 _SMC_D_HAT = (0 * STATE_N + STATE_D_HAT, 1 * STATE_N + STATE_D_HAT)  # north, east axes of the flat state
 _SMC_V = (0 * STATE_N + STATE_V, 1 * STATE_N + STATE_V)
 
@@ -58,4 +71,5 @@ AST = registry.register(registry.PositionController(
     name="ast", label="AST-SMC", state_n=3 * STATE_N, pack_gains=_ast_gains, step=smc_step,
     d_hat_index=_SMC_D_HAT, integral_index=_SMC_V))
 PID = registry.register(registry.PositionController(
-    name="pid", label="PID cascade", state_n=3 * PID_STATE_N, pack_gains=_pid_gains, step=pid_step))
+    name="pid", label="PID cascade", state_n=3 * PID_STATE_N, pack_gains=_pid_gains, step=pid_step,
+    compensation_refusal=_pid_compensation_refusal))

@@ -54,6 +54,8 @@ class PositionController:
     step: Callable[..., None]  # compiled with ``position_step``
     d_hat_index: tuple[int, int] = NO_INDEX  # state entries of D̂ on north, east (-1: no estimate)
     integral_index: tuple[int, int] = NO_INDEX  # state entries of the super-twisting integral v
+    # gain set -> why delay compensation (state prediction) must not run with it ("" when it may)
+    compensation_refusal: Callable[[GainSet], str] | None = None
 
     @property
     def has_estimate(self) -> bool:
@@ -63,6 +65,10 @@ class PositionController:
     def log_index(self) -> np.ndarray:
         """State entries the kernel logs: D̂ north, east, v north, east (-1: logged as 0)."""
         return np.array([*self.d_hat_index, *self.integral_index], dtype=np.int64)
+
+    def delay_compensation_refused(self, gain_set: GainSet) -> str:
+        """One line saying why this controller with ``gain_set`` must not be fed predicted states; "" if it may."""
+        return self.compensation_refusal(gain_set) if self.compensation_refusal is not None else ""
 
     def gains_row(self, gain_set: GainSet) -> np.ndarray:
         return np.ascontiguousarray(self.pack_gains(gain_set), dtype=np.float64).ravel()
