@@ -110,10 +110,10 @@ def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
     if not low <= rate_hz <= high:
         where = "--rate" if args.rate is not None else f"{mission.source}: rate_hz (fly's loop rate)"
         raise UserError(f"{where}: expected a rate in {low:g}..{high:g} Hz, got {rate_hz:g}")
-    options = FlyOptions(controller=mission.resolve_controller(args.controller),
-                         gains=mission.resolve_gains("fly", args.gains), rate_hz=rate_hz,
+    controller, gains = mission.resolve_controller(args.controller), mission.resolve_gains("fly", args.gains)
+    options = FlyOptions(controller=controller, gains=gains, rate_hz=rate_hz,
                          delay_compensation=not args.no_delay_compensation)
-    refused = get_controller(options.controller).delay_compensation_refused(mission.gain_set(options.gains))
+    refused = get_controller(controller).delay_compensation_refused(mission.gain_set(gains))
     if options.delay_compensation and refused:
         raise UserError(f"fly: {refused} (fly compensates by default: --no-delay-compensation)")
     return options

@@ -141,7 +141,8 @@ class AxisGains:
     guard: float = 1e-3
     d_min: float = -50.0
     d_max: float = 50.0
-    adaptation: Literal["69", "45", "off"] = "69"  # adaptive law: "69" D' = -zeta S, "45" D' = -zeta q^T eta, "off" D = 0
+    # adaptive law: "69" D' = -zeta S, "45" D' = -zeta q^T eta, "off" D = 0
+    adaptation: Literal["69", "45", "off"] = "69"
     v_limit: float = 50.0
     implicit: bool = False  # implicit discretisation of the sig(S)^0.5 term (smc.implicit_sqrt_term)
     kd_lin: float = 0.0  # linear reaching term (Moreno's generalised super twisting); not in the paper

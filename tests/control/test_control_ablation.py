@@ -38,7 +38,7 @@ def test_defaults_pack_the_switches_on():
 def test_terminal_off_is_the_linear_surface_with_the_same_k_e():
     """From 3 m (outside the 0.39 m guard band) the terminal term changes the trajectory; off, it is
     the linear surface (k_term = 0) exactly."""
-    assert 3.0 > TUNED.guard
+    assert TUNED.guard < 3.0
     terminal = _trajectory(TUNED, 3.0)
     off = _trajectory(dataclasses.replace(TUNED, terminal=False), 3.0)
     linear = _trajectory(TUNED.linear(), 3.0)
@@ -110,7 +110,10 @@ def test_mission_gains_table_reaches_the_packed_controller_row(tmp_path):
 
 def test_mission_rejects_an_unknown_adaptation(tmp_path):
     mission_file = tmp_path / "m.toml"
-    mission_file.write_text('name = "a"\nduration_s = 5.0\n\n[[vehicles]]\nname = "leader"\ntype = "quad"\n\n'
-                            '[gains.position.x]\nadaptation = "sliding"\n', encoding="utf-8")
+    mission_file.write_text(
+        'name = "a"\nduration_s = 5.0\n\n[[vehicles]]\nname = "leader"\ntype = "quad"\n\n'
+        '[gains.position.x]\nadaptation = "sliding"\n',
+        encoding="utf-8",
+    )
     with pytest.raises(Exception, match="adaptation"):
         load_mission(mission_file)

@@ -114,10 +114,12 @@ def test_adaptive_estimate_69_alone_carries_the_disturbance():
     d = 1.5
     axis = dataclasses.replace(TUNED_POSITION.x, twisting=False)
     assert (axis.k_ed, axis.kd_lin, axis.zeta) == (1.0, 6.0, 9.0)  # the poles the closed form assumes
-    for t, d_hat, v, q in _constant_disturbance(axis, d, 5.0):
+    samples = _constant_disturbance(axis, d, 5.0)
+    for t, d_hat, v, _ in samples:
         expected = -d * (1.0 - (1.0 + 3.0 * t) * math.exp(-3.0 * t))
         assert d_hat == pytest.approx(expected, abs=0.01 * d), t
         assert v == 0.0
+    _, d_hat, _, q = samples[-1]
     assert abs(d_hat + d) <= 0.01 * d  # 5 s: (1 + 15) e^-15 = 5e-6 of d in continuous time
     assert abs(q) < 1e-3
 
@@ -140,7 +142,8 @@ def test_adaptive_law_45_moves_the_disturbance_from_v_into_d_hat():
     assert d_hat69 + v69 == pytest.approx(-d, abs=0.02)  # (69): the total compensation is right ...
     assert abs(d_hat69) < 0.5 * d  # ... but v carries most of it
     assert abs(q69) < 1e-3
-    *_, (_, d_hat_off, v_off, _) = _constant_disturbance(dataclasses.replace(TUNED_POSITION.x, adaptation="off"), d, 10.0)
+    off = dataclasses.replace(TUNED_POSITION.x, adaptation="off")
+    *_, (_, d_hat_off, v_off, _) = _constant_disturbance(off, d, 10.0)
     assert d_hat_off == 0.0
     assert v_off == pytest.approx(-d, abs=0.02)
 

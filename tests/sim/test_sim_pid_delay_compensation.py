@@ -34,8 +34,10 @@ def test_simulate_refuses_pid_compensation_with_a_d_term():
 
 
 def test_cli_refuses_with_one_line_and_exit_2(capsys):
-    assert main(["simulate", str(PAPER), "--controller", "pid", "--delay-ms", "20", "--compensate-delay",
-                 "--no-plots"]) == 2
+    assert (
+        main(["simulate", str(PAPER), "--controller", "pid", "--delay-ms", "20", "--compensate-delay", "--no-plots"])
+        == 2
+    )
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "--compensate-delay" in err and "xy_vel_d = 0" in err, err
 
@@ -50,7 +52,8 @@ def test_fly_refuses_default_compensation_for_pid_and_accepts_it_off():
 def test_pid_without_d_term_is_stable_under_compensation():
     res = simulate(NO_D, controller="pid", delay_ms=20.0, predict_horizon_s=0.02)
     assert np.all(np.isfinite(res.log))
-    v = controller_metrics(traces_from_result(res), (45.0,), NO_D.disturbance.onset_s, 0.02,
-                           NO_D.duration_s)["vehicles"]
+    v = controller_metrics(traces_from_result(res), (45.0,), NO_D.disturbance.onset_s, 0.02, NO_D.duration_s)[
+        "vehicles"
+    ]
     for name in ("leader", "f1", "f2"):  # measured 6.8 / 5.6 / 5.6 cm; diverging would be metres
         assert v[name]["max_xy_error_after_disturbance_m"] <= 0.1, (name, v[name])
