@@ -29,7 +29,7 @@ from rich.console import Console
 from rich.logging import RichHandler
 from rich.table import Table
 
-from autopilot.control.registry import controller_names
+from autopilot.control.registry import controller_names, get_controller
 from autopilot.errors import UserError
 from autopilot.mission import Mission, load_mission
 from autopilot.output_dir import run_dir
@@ -110,9 +110,12 @@ def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
     if not low <= rate_hz <= high:
         where = "--rate" if args.rate is not None else f"{mission.source}: rate_hz (fly's loop rate)"
         raise UserError(f"{where}: expected a rate in {low:g}..{high:g} Hz, got {rate_hz:g}")
-    return FlyOptions(controller=mission.resolve_controller(args.controller),
-                      gains=mission.resolve_gains("fly", args.gains), rate_hz=rate_hz,
-                      delay_compensation=not args.no_delay_compensation)
+    controller, gains = mission.resolve_controller(args.controller), mission.resolve_gains("fly", args.gains)
+    refused = get_controller(controller).delay_compensation_refused(mission.gain_set(gains))
+    compensate = not args.no_delay_compensation and not refused
+    if refused and not args.no_delay_compensation:  # fly's default, not the user's choice: say so, fly without
+        logging.getLogger(__name__).warning("fly: delay compensation off: %s", refused)
+    return FlyOptions(controller=controller, gains=gains, rate_hz=rate_hz, delay_compensation=compensate)
 
 
 def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:
