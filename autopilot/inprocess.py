@@ -17,6 +17,7 @@ from typing import Literal
 import numpy as np
 
 from sitl import kernel as K
+from sitl import rigid_body
 from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
 
 from .control import loop as C
@@ -66,7 +67,7 @@ def _disturbance_tables(mission: Mission, n_quads: int, n_rovers: int, n_steps: 
         if d.step_mps2 != 0.0:
             slip[:, :, 0] += a * (d.ugv_slip_mps / d.step_mps2)
             slip[:, :, 1] += a * (d.ugv_slip_mps / d.step_mps2)
-    if d.gust is not None:
+    if d.gust is not None and mission.plant.profile == "paper":  # realistic: Dryden wind (sitl.rigid_body)
         for q in range(n_quads):
             rng = np.random.default_rng([seed, q])
             g = d.gust
@@ -87,7 +88,9 @@ def _plant_arrays(mission: Mission, loop: FormationLoop, arr: K.KernelArrays, n_
     if mission.plant.parametric_uncertainty:
         rover_plant[UGV_THETA:UGV_THETA + 2] /= mission.plant.b_scale
     rover_plant_params = np.tile(rover_plant, (nr, 1)) if nr else np.zeros((0, UGV_N))
-    return K.PlantArrays(arr.quad_x, np.tile(plant, (nq, 1)), quad_dist, quad_ground, loop.att_gains,
+    rows = rigid_body.plant_rows(plant, airframe, mission.plant.profile, mission.plant.realistic,
+                                 mission.disturbance.gust, seed, nq, dt)
+    return K.PlantArrays(arr.quad_x, rows, quad_dist, quad_ground, loop.att_gains,
                          np.zeros((nq, 3, STATE_N)), arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work)
 
 
@@ -138,7 +141,7 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     vehicles = loop.vehicles
     rovers = [i for i, v in enumerate(vehicles) if v.type == "rover"]
     arr = K.KernelArrays(len(vehicles) - len(rovers), len(rovers), len(vehicles), delay_steps + 2,
-                         n_steps // log_every + 1)
+                         n_steps // log_every + 1, rigid_body.state_n(mission.plant.profile))
     plant_arrays = _plant_arrays(mission, loop, arr, n_steps, dt, seed)
     meas0 = _place_vehicles(mission, loop, arr)
     loop.start(meas0)

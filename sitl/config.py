@@ -15,6 +15,24 @@ from autopilot.control.params import GainSet, QuadParams, ThrustLimits
 from autopilot.control.rotation import Vector3
 
 VehicleKind = Literal["quad", "rover"]
+PlantProfile = Literal["paper", "realistic"]
+
+
+@dataclass(frozen=True)
+class RealisticConfig:
+    """The realistic rigid body's parameters (``[plant.realistic]``, docs/realism.md has the sources)."""
+
+    rotor_time_constant_s: float = field(default=0.03, metadata={"ge": 0.0, "le": 1.0})  # first-order thrust lag
+    rotor_drag_per_s: float = field(default=0.3, metadata={"ge": 0.0, "le": 10.0})  # body x, y: a = -k v_air
+    vertical_drag_per_s: float = field(default=0.1, metadata={"ge": 0.0, "le": 10.0})  # body z
+    body_drag_area_m2: float = field(default=0.02, metadata={"ge": 0.0, "le": 10.0})  # C_d A of the frame
+    air_density_kgpm3: float = field(default=1.225, metadata={"gt": 0.0, "le": 2.0})  # ISA sea level
+    ground_effect: bool = True  # Cheeseman-Bennett thrust gain near the ground (when [plant] ground)
+    rotor_radius_m: float = field(default=0.1, metadata={"gt": 0.0, "le": 2.0})  # R of ground effect
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mean wind; turbulence: [disturbance.gust]
+    turbulence_altitude_m: float = field(default=10.0, metadata={"ge": 1.0, "le": 300.0})  # Dryden low-altitude
+
+
 
 
 @dataclass(frozen=True)
@@ -25,6 +43,8 @@ class PlantConfig:
     b_scale: float = field(default=1.75, metadata={"gt": 0.0, "le": 100.0})
     ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
     ground_down_m: float = field(default=0.0, metadata={"ge": -1.0e4, "le": 1.0e4})  # NED down of the ground
+    profile: PlantProfile = "paper"  # "paper": eqs (1)-(6) as published; "realistic": docs/realism.md
+    realistic: RealisticConfig = field(default_factory=RealisticConfig)
 
 
 @dataclass(frozen=True)

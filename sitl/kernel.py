@@ -235,8 +235,9 @@ def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
 class KernelArrays:
     """Preallocated arrays of one scenario, built by ``autopilot.inprocess``."""
 
-    def __init__(self, n_quads: int, n_rovers: int, n_vehicles: int, hist_len: int, n_log: int):
-        self.quad_x = np.zeros((n_quads, Q_N))
+    def __init__(self, n_quads: int, n_rovers: int, n_vehicles: int, hist_len: int, n_log: int,
+                 quad_state_n: int = Q_N):
+        self.quad_x = np.zeros((n_quads, quad_state_n))  # Q_N, or sitl.rigid_body.X_N (realistic)
         self.rover_x = np.zeros((n_rovers, R_N))
         self.meas_hist = np.zeros((n_vehicles, hist_len, M_N))
         self.predicted = np.zeros((n_vehicles, M_N))

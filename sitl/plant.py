@@ -10,6 +10,10 @@ change to the airframe's realism (motor lag, drag, sensors) is written here once
 do not.  Both callers freeze (``sitl.vehicle_model.FREEZE_ON_GROUND``,
 ``sitl.kernel.FREEZE_ON_GROUND``); the bundled missions' quads start airborne or without ground,
 so ``formation simulate`` figures are the same as before the kernel froze.
+
+Profiles: a plant row of ``QUAD_N`` entries is the paper's model; a longer one with
+``rigid_body.RP_PROFILE`` set is the realistic rigid body (``sitl.rigid_body``): the same
+compiled step serves both, chosen per vehicle by its row.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from autopilot.control.attitude import attitude_smc
 from autopilot.control.params import QUAD_ROTOR_MAX
 
 from .physics import ACT_OMEGA_R, Q_EUL, Q_POS, Q_RATE, mix, quad_step, rover_step
+from .rigid_body import is_realistic, realistic_onboard_step
 
 
 @jit
@@ -37,7 +42,12 @@ def quad_onboard_step(x, act, plant, nominal, dist, ground_down, sp_euler, sp_ra
     False (motors off or idle): no moments, the attitude loop does not run.  ``sp_acc`` (3,) is
     zeroed here and used as the attitude loop's acceleration feed-forward; ``moment`` (3,) and
     ``work`` (5, Q_N) are scratch.  ``nominal`` is the model the loop knows, ``plant`` the true one.
+    A realistic plant row (``sitl.rigid_body``, ``[plant] profile = "realistic"``) selects the
+    realistic rigid body; its state row is ``rigid_body.X_N`` long.  A paper row runs (1)-(6).
     """
+    if is_realistic(plant):
+        return realistic_onboard_step(x, act, plant, nominal, dist, ground_down, sp_euler, sp_rate, thrust,
+                                      attitude_on, att_gains, att_state, dt, freeze_on_ground, sp_acc, moment)
     for i in range(3):
         sp_acc[i] = 0.0
         moment[i] = 0.0
