@@ -79,7 +79,11 @@ X_TURB = X_ROTOR + 4  # TS_N
 X_WIND = X_TURB + TS_N  # 3: wind at the vehicle now (mean + turbulence), NED
 X_COUNT = X_WIND + 3  # physics steps since the start (the turbulence counter)
 X_WORK = X_COUNT + 1  # 5 x RB_N scratch, then 4 + 4 + 3 more
+X_GUST = X_WORK + 5 * RB_N + 8  # 3: the turbulence of the last update, held
 X_N = X_WORK + 5 * RB_N + 11
+# Physics steps per turbulence update (held between): Dryden's bandwidth V / L is ~0.1 rad/s, so
+# 100 Hz resolves it with room to spare and saves most of the noise generation.
+TURB_EVERY = 10
 
 
 def realistic_vector(plant: np.ndarray, airframe: QuadParams, cfg: RealisticConfig, gust: GustConfig | None,
@@ -108,7 +112,7 @@ def realistic_vector(plant: np.ndarray, airframe: QuadParams, cfg: RealisticConf
     if gust is not None and gust.sigma_mps > 0.0:
         sigmas, lengths = low_altitude_scales(gust.sigma_mps, gust.length_scale_m, cfg.turbulence_altitude_m)
         r[RP_TURB_ON] = 1.0
-        r[RP_TURB:RP_TURB + TURB_N] = dryden_params(sigmas, lengths, gust.airspeed_mps, dt)
+        r[RP_TURB:RP_TURB + TURB_N] = dryden_params(sigmas, lengths, gust.airspeed_mps, TURB_EVERY * dt)
     return out
 
 
@@ -337,9 +341,11 @@ def realistic_step(x, act, plant, dist, ground_down, dt):
     for i in range(3):
         wind[i] = plant[r + RP_WIND + i]
     if plant[r + RP_TURB_ON] > 0.0:
-        gust = x[X_WORK + 5 * RB_N + 8:X_WORK + 5 * RB_N + 11]
-        dryden_step(plant[r + RP_TURB:r + RP_TURB + TURB_N], plant[r + RP_SEED], x[X_COUNT], x[X_TURB:X_TURB + TS_N],
-                    gust, x[X_WORK + 5 * RB_N:X_WORK + 5 * RB_N + 4])
+        gust = x[X_GUST:X_GUST + 3]
+        count = x[X_COUNT]
+        if count % TURB_EVERY == 0.0:
+            dryden_step(plant[r + RP_TURB:r + RP_TURB + TURB_N], plant[r + RP_SEED], count // TURB_EVERY,
+                        x[X_TURB:X_TURB + TS_N], gust, x[X_WORK + 5 * RB_N:X_WORK + 5 * RB_N + 4])
         for i in range(3):
             wind[i] += gust[i]
     x[X_COUNT] += 1.0
