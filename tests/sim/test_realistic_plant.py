@@ -123,7 +123,7 @@ def test_quaternion_stays_unit_over_a_million_steps() -> None:
     plant = _row()
     s = np.zeros(RB.RB_N)
     s[RB.RB_QUAT] = 1.0
-    s[RB.RB_OMEGA:RB.RB_OMEGA + 3] = 3.0, -2.0, 5.0  # tumbling
+    s[RB.RB_OMEGA:RB.RB_OMEGA + 3] = 20.0, -15.0, 30.0  # tumbling (a flip is ~20 rad/s)
     worst = _spin(s, plant, 1_000_000, np.zeros((5, RB.RB_N)))
     assert worst <= 1e-9
     assert np.all(np.isfinite(s))
