@@ -23,6 +23,7 @@ is multiplied by Cheeseman-Bennett's ``1 / (1 - (R / 4 z)^2)`` (z >= R / 2).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -128,6 +129,12 @@ def plant_rows(plant: np.ndarray, airframe: QuadParams, profile: str, cfg: Reali
 def state_n(profile: str) -> int:
     """Entries of a quad's state row under ``profile``."""
     return Q_N if profile == "paper" else X_N
+
+
+def row_builder(airframe: QuadParams, cfg: RealisticConfig, gust: GustConfig | None, seed: int,
+                dt: float) -> Callable[[np.ndarray], np.ndarray]:
+    """For the SITL's ``QuadModel``: a paper row (mass and uncertainty applied) -> this vehicle's realistic row."""
+    return lambda plant: realistic_vector(plant, airframe, cfg, gust, seed, dt)
 
 
 def vehicle_seed(seed: int, index: int) -> int:

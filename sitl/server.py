@@ -29,6 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimits, UgvParams
 
+from . import rigid_body
 from .access import Access, Peer
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
@@ -40,7 +41,7 @@ from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable
 from .setpoints import SETPOINT_MESSAGES
 from .signing import VehicleSigning
 from .telemetry import GeoOrigin
-from .vehicle_model import PHYSICS_HZ, QuadModel, RoverModel
+from .vehicle_model import PHYSICS_DT, PHYSICS_HZ, QuadModel, RoverModel
 
 log = logging.getLogger(__name__)
 
@@ -132,6 +133,7 @@ class SitlServer:
         epoch = self._wall.unix_us() if isinstance(config.clock, RealTime) else LOCKSTEP_UNIX_EPOCH_US
         self.clock = SimClock(tick_us, epoch)
         self._steps_per_tick = tick_us * PHYSICS_HZ // 1_000_000
+        self._quads_built = 0  # a quad's index among the quads: its turbulence stream, as in simulate
         self.vehicles = [self._build(i, spec) for i, spec in enumerate(vehicles)]
         if isinstance(config.clock, NetworkLockstep):  # SYSTEM_TIME is the frame marker, sent once per frame
             for v in self.vehicles:
@@ -149,8 +151,12 @@ class SitlServer:
         if spec.kind == "quad":
             airframe = spec.airframe or cfg.airframe
             limits = spec.limits or cfg.limits
+            seed = rigid_body.vehicle_seed(cfg.seed, self._quads_built)
+            realistic = None if cfg.plant.profile == "paper" else rigid_body.row_builder(
+                airframe, cfg.plant.realistic, cfg.disturbance.gust, seed, PHYSICS_DT)
+            self._quads_built += 1
             model = QuadModel(airframe, spec.gains or cfg.gains, limits, spec.start_ned_m, spec.start_yaw_rad, ground,
-                              cfg.plant.a_scale, cfg.plant.b_scale)
+                              cfg.plant.a_scale, cfg.plant.b_scale, realistic)
             params = ParamTable(QUAD_PARAMS, {
                 "MAV_SYS_ID": identity.sysid, "SIM_MASS": airframe.mass,
                 "SIM_UNCERT_ON": int(cfg.plant.parametric_uncertainty), "SIM_DIST_ON": int(cfg.disturbance.paper),

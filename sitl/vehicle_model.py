@@ -24,6 +24,7 @@ allocate nothing; ``QuadModel`` / ``RoverModel`` own the arrays and give them na
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,6 +47,7 @@ from autopilot.control.ugv import UGV_POINT_OFFSET
 
 from .physics import ACT_N, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
 from .plant import quad_onboard_step, resting, rover_onboard_step
+from .rigid_body import X_N
 
 PHYSICS_HZ = 1000
 PHYSICS_DT = 1.0 / PHYSICS_HZ
@@ -195,12 +197,14 @@ class QuadModel:
     kind = "quad"
 
     def __init__(self, airframe: QuadParams, gains: GainSet, limits: ThrustLimits, start_ned: Vector3, yaw: float,
-                 ground_down: float, a_scale: float, b_scale: float) -> None:
+                 ground_down: float, a_scale: float, b_scale: float,
+                 realistic: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         self.airframe = airframe
         self._scales = (a_scale, b_scale)
+        self._realistic = realistic  # paper row -> realistic row (sitl.rigid_body.row_builder); None: paper
         self.nominal = airframe.model_vector()
-        self.plant = self.nominal.copy()
-        self.x = np.zeros(Q_N)
+        self.plant = self.nominal.copy() if realistic is None else realistic(self.nominal)
+        self.x = np.zeros(Q_N if realistic is None else X_N)
         self.x[Q_POS:Q_POS + 3] = start_ned
         self.x[Q_POS + 2] = ground_down
         self.x[Q_EUL + 2] = yaw
@@ -230,6 +234,8 @@ class QuadModel:
         scales = self._scales if uncertainty else (1.0, 1.0)
         self.plant = self.airframe.model_vector(*scales)
         self.plant[QUAD_MASS] = mass
+        if self._realistic is not None:
+            self.plant = self._realistic(self.plant)
 
     def set_tilt_max(self, radians: float) -> None:
         self.limits[LIM_TILT_MAX] = radians
