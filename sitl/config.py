@@ -16,6 +16,20 @@ from autopilot.control.rotation import Vector3
 
 VehicleKind = Literal["quad", "rover"]
 PlantProfile = Literal["paper", "realistic"]
+PositionSensor = Literal["mocap", "rtk", "gnss"]
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor models of a realistic vehicle (``sitl.sensors``; not yet fed to the loops, docs/realism.md)."""
+
+    position: PositionSensor = "rtk"  # noise, rate and latency: sitl.sensors.POSITION_PRESETS
+    gyro_noise_density: float = field(default=7.0e-5, metadata={"ge": 0.0, "le": 1.0})  # white, rad/s/sqrt(Hz)
+    gyro_bias_walk: float = field(default=1.0e-5, metadata={"ge": 0.0, "le": 1.0})  # bias random walk, rad/s/sqrt(s)
+    accel_noise_density: float = field(default=1.0e-3, metadata={"ge": 0.0, "le": 10.0})  # white, m/s^2/sqrt(Hz)
+    accel_bias_walk: float = field(default=1.0e-4, metadata={"ge": 0.0, "le": 10.0})  # bias walk, m/s^2/sqrt(s)
+    baro_noise_m: float = field(default=0.1, metadata={"ge": 0.0, "le": 100.0})  # white, per sample
+    baro_rate_hz: float = field(default=50.0, metadata={"gt": 0.0, "le": 1000.0})  # barometer samples
 
 
 @dataclass(frozen=True)
@@ -31,6 +45,7 @@ class RealisticConfig:
     rotor_radius_m: float = field(default=0.1, metadata={"gt": 0.0, "le": 2.0})  # R of ground effect
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mean wind; turbulence: [disturbance.gust]
     turbulence_altitude_m: float = field(default=10.0, metadata={"ge": 1.0, "le": 300.0})  # Dryden low-altitude
+    sensors: SensorConfig = field(default_factory=SensorConfig)
 
 
 
