@@ -48,8 +48,6 @@ class RealisticConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
 
 
-
-
 @dataclass(frozen=True)
 class PlantConfig:
     parametric_uncertainty: bool = True  # the paper's a1..a5 x a_scale, b1..b3 x b_scale (plant only);

@@ -87,8 +87,9 @@ X_N = X_WORK + 5 * RB_N + 11
 TURB_EVERY = 10
 
 
-def realistic_vector(plant: np.ndarray, airframe: QuadParams, cfg: RealisticConfig, gust: GustConfig | None,
-                     seed: int, dt: float) -> np.ndarray:
+def realistic_vector(
+    plant: np.ndarray, airframe: QuadParams, cfg: RealisticConfig, gust: GustConfig | None, seed: int, dt: float
+) -> np.ndarray:
     """A paper plant row (uncertainty applied) extended to the realistic profile.
 
     The true inertia is the row's (``1 / b_i``: the paper's b-scale uncertainty applies); the
@@ -100,7 +101,7 @@ def realistic_vector(plant: np.ndarray, airframe: QuadParams, cfg: RealisticConf
     r = out[QUAD_N:]
     r[RP_PROFILE] = PROFILE_REALISTIC
     r[RP_TAU] = cfg.rotor_time_constant_s
-    r[RP_INERTIA:RP_INERTIA + 3] = 1.0 / plant[QUAD_B1], 1.0 / plant[QUAD_B2], 1.0 / plant[QUAD_B3]
+    r[RP_INERTIA : RP_INERTIA + 3] = 1.0 / plant[QUAD_B1], 1.0 / plant[QUAD_B2], 1.0 / plant[QUAD_B3]
     r[RP_JR] = airframe.rotor_inertia
     r[RP_DRAG_XY] = cfg.rotor_drag_per_s
     r[RP_DRAG_Z] = cfg.vertical_drag_per_s
@@ -108,22 +109,31 @@ def realistic_vector(plant: np.ndarray, airframe: QuadParams, cfg: RealisticConf
     r[RP_RHO] = cfg.air_density_kgpm3
     r[RP_ROTOR_RADIUS] = cfg.rotor_radius_m
     r[RP_GROUND_EFFECT] = 1.0 if cfg.ground_effect else 0.0
-    r[RP_WIND:RP_WIND + 3] = cfg.wind_ned_mps
+    r[RP_WIND : RP_WIND + 3] = cfg.wind_ned_mps
     r[RP_SEED] = float(seed % (1 << 52))
     if gust is not None and gust.sigma_mps > 0.0:
         sigmas, lengths = low_altitude_scales(gust.sigma_mps, gust.length_scale_m, cfg.turbulence_altitude_m)
         r[RP_TURB_ON] = 1.0
-        r[RP_TURB:RP_TURB + TURB_N] = dryden_params(sigmas, lengths, gust.airspeed_mps, TURB_EVERY * dt)
+        r[RP_TURB : RP_TURB + TURB_N] = dryden_params(sigmas, lengths, gust.airspeed_mps, TURB_EVERY * dt)
     return out
 
 
-def plant_rows(plant: np.ndarray, airframe: QuadParams, profile: str, cfg: RealisticConfig,
-               gust: GustConfig | None, seed: int, n_quads: int, dt: float) -> np.ndarray:
+def plant_rows(
+    plant: np.ndarray,
+    airframe: QuadParams,
+    profile: str,
+    cfg: RealisticConfig,
+    gust: GustConfig | None,
+    seed: int,
+    n_quads: int,
+    dt: float,
+) -> np.ndarray:
     """(n_quads, ...) plant rows of a profile: the paper row tiled, or realistic rows with each quad's own stream."""
     if profile == "paper":
         return np.tile(plant, (n_quads, 1))
-    return np.array([realistic_vector(plant, airframe, cfg, gust, vehicle_seed(seed, q), dt) for q in range(n_quads)]
-                    ).reshape(n_quads, QUAD_N + RP_N)
+    return np.array(
+        [realistic_vector(plant, airframe, cfg, gust, vehicle_seed(seed, q), dt) for q in range(n_quads)]
+    ).reshape(n_quads, QUAD_N + RP_N)
 
 
 def state_n(profile: str) -> int:
@@ -131,8 +141,9 @@ def state_n(profile: str) -> int:
     return Q_N if profile == "paper" else X_N
 
 
-def row_builder(airframe: QuadParams, cfg: RealisticConfig, gust: GustConfig | None, seed: int,
-                dt: float) -> Callable[[np.ndarray], np.ndarray]:
+def row_builder(
+    airframe: QuadParams, cfg: RealisticConfig, gust: GustConfig | None, seed: int, dt: float
+) -> Callable[[np.ndarray], np.ndarray]:
     """For the SITL's ``QuadModel``: a paper row (mass and uncertainty applied) -> this vehicle's realistic row."""
     return lambda plant: realistic_vector(plant, airframe, cfg, gust, seed, dt)
 
@@ -152,7 +163,7 @@ def rb_derivative(s, u1, moment, omega_r, plant, wind, dist, out):
     """Time derivative of the rigid body ``s`` (RB_N) under total thrust ``u1`` and ``moment`` (body)."""
     r = QUAD_N
     m = plant[QUAD_MASS]
-    q = s[RB_QUAT:RB_QUAT + 4]
+    q = s[RB_QUAT : RB_QUAT + 4]
     w0, x0, y0, z0 = q[0], q[1], q[2], q[3]
     # body -> NED rotation, inline (no allocation)
     r00 = 1.0 - 2.0 * (y0 * y0 + z0 * z0)
@@ -234,7 +245,7 @@ def _quat_from_euler(roll, pitch, yaw, q):
 @jit
 def _write_view(x):
     """The paper's state (position, velocity, Euler angles and rates) of the rigid body."""
-    s = x[X_RB:X_RB + RB_N]
+    s = x[X_RB : X_RB + RB_N]
     w, qx, qy, qz = s[RB_QUAT], s[RB_QUAT + 1], s[RB_QUAT + 2], s[RB_QUAT + 3]
     for i in range(3):
         x[Q_POS + i] = s[RB_POS + i]
@@ -256,11 +267,11 @@ def _write_view(x):
 @jit
 def _init_from_view(x, plant, ground_down):
     """Set the rigid body, rotors (hover) and turbulence from the paper view, on the first step."""
-    s = x[X_RB:X_RB + RB_N]
+    s = x[X_RB : X_RB + RB_N]
     for i in range(3):
         s[RB_POS + i] = x[Q_POS + i]
         s[RB_VEL + i] = x[Q_VEL + i]
-    _quat_from_euler(x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2], s[RB_QUAT:RB_QUAT + 4])
+    _quat_from_euler(x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2], s[RB_QUAT : RB_QUAT + 4])
     sr, cr = math.sin(x[Q_EUL]), math.cos(x[Q_EUL])
     sp, cp = math.sin(x[Q_EUL + 1]), math.cos(x[Q_EUL + 1])
     d_roll, d_pitch, d_yaw = x[Q_RATE], x[Q_RATE + 1], x[Q_RATE + 2]
@@ -272,8 +283,12 @@ def _init_from_view(x, plant, ground_down):
         x[X_ROTOR + i] = 0.25 * plant[QUAD_MASS] * plant[QUAD_GRAVITY] if airborne else 0.0
     r = QUAD_N
     if plant[r + RP_TURB_ON] > 0.0:
-        dryden_init(plant[r + RP_TURB:r + RP_TURB + TURB_N], plant[r + RP_SEED], x[X_TURB:X_TURB + TS_N],
-                    x[X_WORK + 5 * RB_N:X_WORK + 5 * RB_N + 4])
+        dryden_init(
+            plant[r + RP_TURB : r + RP_TURB + TURB_N],
+            plant[r + RP_SEED],
+            x[X_TURB : X_TURB + TS_N],
+            x[X_WORK + 5 * RB_N : X_WORK + 5 * RB_N + 4],
+        )
     x[X_COUNT] = 0.0
     x[X_INIT] = 1.0
     _write_view(x)
@@ -291,7 +306,7 @@ def lag_rotors(x, act, plant, ground_down, dt):
     c = plant[QUAD_YAW_MOMENT]
     s13 = 0.5 * (act[ACT_U1] + act[ACT_MOMENT + 2] / c)
     s24 = 0.5 * (act[ACT_U1] - act[ACT_MOMENT + 2] / c)
-    t = x[X_ROTOR:X_ROTOR + 4]
+    t = x[X_ROTOR : X_ROTOR + 4]
     tau = plant[QUAD_N + RP_TAU]
     alpha = 1.0 if tau <= 0.0 else 1.0 - math.exp(-dt / tau)
     t_max = plant[QUAD_ROTOR_MAX]
@@ -320,7 +335,7 @@ def lag_rotors(x, act, plant, ground_down, dt):
 
 @jit
 def _ground_contact(x, ground_down):
-    s = x[X_RB:X_RB + RB_N]
+    s = x[X_RB : X_RB + RB_N]
     if s[RB_POS + 2] < ground_down:
         return False
     # Resting on the skids: no penetration, no sliding, level, not rotating (yaw kept), as the paper plant.
@@ -331,7 +346,7 @@ def _ground_contact(x, ground_down):
     s[RB_VEL + 1] = 0.0
     w, qx, qy, qz = s[RB_QUAT], s[RB_QUAT + 1], s[RB_QUAT + 2], s[RB_QUAT + 3]
     yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    _quat_from_euler(0.0, 0.0, yaw, s[RB_QUAT:RB_QUAT + 4])
+    _quat_from_euler(0.0, 0.0, yaw, s[RB_QUAT : RB_QUAT + 4])
     for i in range(3):
         s[RB_OMEGA + i] = 0.0
     return True
@@ -344,21 +359,36 @@ def realistic_step(x, act, plant, dist, ground_down, dt):
         _init_from_view(x, plant, ground_down)
     lag_rotors(x, act, plant, ground_down, dt)
     r = QUAD_N
-    wind = x[X_WIND:X_WIND + 3]
+    wind = x[X_WIND : X_WIND + 3]
     for i in range(3):
         wind[i] = plant[r + RP_WIND + i]
     if plant[r + RP_TURB_ON] > 0.0:
-        gust = x[X_GUST:X_GUST + 3]
+        gust = x[X_GUST : X_GUST + 3]
         count = x[X_COUNT]
         if count % TURB_EVERY == 0.0:
-            dryden_step(plant[r + RP_TURB:r + RP_TURB + TURB_N], plant[r + RP_SEED], count // TURB_EVERY,
-                        x[X_TURB:X_TURB + TS_N], gust, x[X_WORK + 5 * RB_N:X_WORK + 5 * RB_N + 4])
+            dryden_step(
+                plant[r + RP_TURB : r + RP_TURB + TURB_N],
+                plant[r + RP_SEED],
+                count // TURB_EVERY,
+                x[X_TURB : X_TURB + TS_N],
+                gust,
+                x[X_WORK + 5 * RB_N : X_WORK + 5 * RB_N + 4],
+            )
         for i in range(3):
             wind[i] += gust[i]
     x[X_COUNT] += 1.0
-    work = x[X_WORK:X_WORK + 5 * RB_N].reshape((5, RB_N))
-    rb_rk4(x[X_RB:X_RB + RB_N], act[ACT_U1], act[ACT_MOMENT:ACT_MOMENT + 3], act[ACT_OMEGA_R], plant, wind, dist,
-           dt, work)
+    work = x[X_WORK : X_WORK + 5 * RB_N].reshape((5, RB_N))
+    rb_rk4(
+        x[X_RB : X_RB + RB_N],
+        act[ACT_U1],
+        act[ACT_MOMENT : ACT_MOMENT + 3],
+        act[ACT_OMEGA_R],
+        plant,
+        wind,
+        dist,
+        dt,
+        work,
+    )
     grounded = _ground_contact(x, ground_down)
     _write_view(x)
     return grounded
@@ -384,11 +414,9 @@ def euler_to_body_moment(x, nominal, moment):
     a_theta = nominal[QUAD_B2] * moment[1]
     a_psi = nominal[QUAD_B3] * moment[2]
     dp = a_phi - sp * a_psi - cp * d_theta * d_psi
-    dq = (cr * a_theta - sr * d_phi * d_theta + sr * cp * a_psi + cr * cp * d_phi * d_psi
-          - sr * sp * d_theta * d_psi)
-    dr = (-sr * a_theta - cr * d_phi * d_theta + cr * cp * a_psi - sr * cp * d_phi * d_psi
-          - cr * sp * d_theta * d_psi)
-    s = x[X_RB:X_RB + RB_N]
+    dq = cr * a_theta - sr * d_phi * d_theta + sr * cp * a_psi + cr * cp * d_phi * d_psi - sr * sp * d_theta * d_psi
+    dr = -sr * a_theta - cr * d_phi * d_theta + cr * cp * a_psi - sr * cp * d_phi * d_psi - cr * sp * d_theta * d_psi
+    s = x[X_RB : X_RB + RB_N]
     p, q, r = s[RB_OMEGA], s[RB_OMEGA + 1], s[RB_OMEGA + 2]
     ix, iy, iz = 1.0 / nominal[QUAD_B1], 1.0 / nominal[QUAD_B2], 1.0 / nominal[QUAD_B3]
     moment[0] = ix * dp + (iz - iy) * q * r
@@ -397,8 +425,24 @@ def euler_to_body_moment(x, nominal, moment):
 
 
 @jit
-def realistic_onboard_step(x, act, plant, nominal, dist, ground_down, sp_euler, sp_rate, thrust, attitude_on,
-                           att_gains, att_state, dt, freeze_on_ground, sp_acc, moment):
+def realistic_onboard_step(
+    x,
+    act,
+    plant,
+    nominal,
+    dist,
+    ground_down,
+    sp_euler,
+    sp_rate,
+    thrust,
+    attitude_on,
+    att_gains,
+    att_state,
+    dt,
+    freeze_on_ground,
+    sp_acc,
+    moment,
+):
     """``sitl.plant.quad_onboard_step`` for a realistic plant row: attitude SMC, mixer, rotors, rigid body."""
     if x[X_INIT] == 0.0:
         _init_from_view(x, plant, ground_down)
@@ -407,8 +451,20 @@ def realistic_onboard_step(x, act, plant, nominal, dist, ground_down, sp_euler, 
         moment[i] = 0.0
     if attitude_on:
         adapt = not (freeze_on_ground and x[Q_POS + 2] >= ground_down)
-        attitude_smc(x[Q_EUL:Q_EUL + 3], x[Q_RATE:Q_RATE + 3], act[ACT_OMEGA_R], sp_euler, sp_rate, sp_acc,
-                     att_state, att_gains, nominal, dt, adapt, moment)
+        attitude_smc(
+            x[Q_EUL : Q_EUL + 3],
+            x[Q_RATE : Q_RATE + 3],
+            act[ACT_OMEGA_R],
+            sp_euler,
+            sp_rate,
+            sp_acc,
+            att_state,
+            att_gains,
+            nominal,
+            dt,
+            adapt,
+            moment,
+        )
         euler_to_body_moment(x, nominal, moment)
     mix(thrust * 4.0 * plant[QUAD_ROTOR_MAX], moment, plant, act)
     return realistic_step(x, act, plant, dist, ground_down, dt)

@@ -94,7 +94,7 @@ def sensors_init(params, state):
     """Zero biases, the GNSS error drawn from its stationary distribution, no fix yet."""
     for i in range(SS_N):
         state[i] = 0.0
-    noise = state[SS_NOISE:SS_NOISE + 2]
+    noise = state[SS_NOISE : SS_NOISE + 2]
     seed = params[SP_SEED]
     normal_pair(seed, 2.0**50, noise)
     state[SS_CORR] = params[SP_CORR_SIGMA_H] * noise[0]
@@ -123,7 +123,7 @@ def sensors_step(params, state, step, pos, specific_force, omega, n3):
     (3,) scratch.  Writes ``SS_OUT_*``.
     """
     seed = params[SP_SEED]
-    noise = state[SS_NOISE:SS_NOISE + 2]
+    noise = state[SS_NOISE : SS_NOISE + 2]
     c = step * _PAIRS_PER_STEP
     _normals3(seed, c, noise, n3)
     for i in range(3):

@@ -46,8 +46,9 @@ _MASK = (1 << 64) - 1
 INIT_COUNTER = float(2**50)  # counters of the initial draw: beyond any run's steps
 
 
-def low_altitude_scales(sigma_h: float, length_h: float,
-                        altitude_m: float) -> tuple[tuple[float, ...], tuple[float, ...]]:
+def low_altitude_scales(
+    sigma_h: float, length_h: float, altitude_m: float
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
     """(sigma_u, sigma_v, sigma_w), (L_u, L_v, L_w) in SI of the MIL-HDBK-1797 low-altitude form."""
     h_ft = altitude_m / FT
     ratio = (0.177 + 0.000823 * h_ft) ** 0.4  # sigma_w / sigma_u

@@ -42,16 +42,18 @@ def test_rotor_thrust_step_reaches_63_percent_at_tau() -> None:
     tau = 0.03
     plant = _row(dataclasses.replace(RealisticConfig(), rotor_time_constant_s=tau))
     x = _state(plant)
-    x[RB.X_ROTOR:RB.X_ROTOR + 4] = 0.0
+    x[RB.X_ROTOR : RB.X_ROTOR + 4] = 0.0
     target = 0.8 * plant[QUAD_ROTOR_MAX]
     act = np.zeros(ACT_N)
     for _ in range(int(round(tau / DT))):
         act[:] = 0.0
         act[ACT_U1] = 4.0 * target
         RB.lag_rotors(x, act, plant, math.inf, DT)
-    fraction = x[RB.X_ROTOR:RB.X_ROTOR + 4] / target
+    fraction = x[RB.X_ROTOR : RB.X_ROTOR + 4] / target
     assert np.all(np.abs(fraction - (1.0 - math.exp(-1.0))) < 0.02), fraction
-    assert act[ACT_U1] == pytest.approx(x[RB.X_ROTOR:RB.X_ROTOR + 4].sum())  # what the body feels is the lagged thrust
+    assert act[ACT_U1] == pytest.approx(
+        x[RB.X_ROTOR : RB.X_ROTOR + 4].sum()
+    )  # what the body feels is the lagged thrust
 
 
 def test_rotor_commands_are_saturated_to_the_thrust_limit() -> None:
@@ -61,8 +63,8 @@ def test_rotor_commands_are_saturated_to_the_thrust_limit() -> None:
     act[ACT_U1] = 4.0 * plant[QUAD_ROTOR_MAX]
     act[ACT_MOMENT + 1] = 10.0  # far beyond what rotor 1 has left
     RB.lag_rotors(x, act, plant, math.inf, DT)
-    assert x[RB.X_ROTOR:RB.X_ROTOR + 4].max() <= plant[QUAD_ROTOR_MAX]
-    assert x[RB.X_ROTOR:RB.X_ROTOR + 4].min() >= 0.0
+    assert x[RB.X_ROTOR : RB.X_ROTOR + 4].max() <= plant[QUAD_ROTOR_MAX]
+    assert x[RB.X_ROTOR : RB.X_ROTOR + 4].min() >= 0.0
 
 
 def _newton(f, x0: np.ndarray) -> np.ndarray:
@@ -86,12 +88,12 @@ def test_terminal_velocity_under_constant_tilt_matches_the_drag_law(tilt: float)
     plant = _row(cfg)
     m, g = plant[QUAD_MASS], plant[QUAD_GRAVITY]
     s = np.zeros(RB.RB_N)
-    s[RB.RB_QUAT:RB.RB_QUAT + 4] = math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0  # pitch: nose down
+    s[RB.RB_QUAT : RB.RB_QUAT + 4] = math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0  # pitch: nose down
     thrust = m * g / math.cos(tilt)
     work = np.zeros((5, RB.RB_N))
     for _ in range(200000):  # 200 s: 20 of the slowest (vertical) drag time constants
         RB.rb_rk4(s, thrust, np.zeros(3), 0.0, plant, np.zeros(3), np.zeros(3), DT, work)
-    v = s[RB.RB_VEL:RB.RB_VEL + 3]
+    v = s[RB.RB_VEL : RB.RB_VEL + 3]
     c, sn = math.cos(tilt), math.sin(tilt)
     rot = np.array([[c, 0.0, sn], [0.0, 1.0, 0.0], [-sn, 0.0, c]])
 
@@ -123,7 +125,7 @@ def test_quaternion_stays_unit_over_a_million_steps() -> None:
     plant = _row()
     s = np.zeros(RB.RB_N)
     s[RB.RB_QUAT] = 1.0
-    s[RB.RB_OMEGA:RB.RB_OMEGA + 3] = 20.0, -15.0, 30.0  # tumbling (a flip is ~20 rad/s)
+    s[RB.RB_OMEGA : RB.RB_OMEGA + 3] = 20.0, -15.0, 30.0  # tumbling (a flip is ~20 rad/s)
     worst = _spin(s, plant, 1_000_000, np.zeros((5, RB.RB_N)))
     assert worst <= 1e-9
     assert np.all(np.isfinite(s))

@@ -33,13 +33,24 @@ def _run(params, n_steps, pos0, vel, force, omega, out_gyro, out_acc, out_pos, o
 
 def _fly(cfg: SensorConfig, seed: int, n_steps: int, vel=(0.0, 0.0, 0.0)) -> dict[str, np.ndarray]:
     params = S.sensor_params(cfg, seed, DT)
-    out = {name: np.zeros((n_steps, 3)) for name in ("gyro", "acc", "pos")}
+    out: dict[str, np.ndarray] = {name: np.zeros((n_steps, 3)) for name in ("gyro", "acc", "pos")}
     out["pos_step"] = np.zeros(n_steps)
     state = np.zeros(S.SS_N)
     omega = np.array([0.1, -0.2, 0.3])
     force = np.array([0.0, 0.0, -9.81])
-    _run(params, n_steps, np.zeros(3), np.array(vel), force, omega, out["gyro"], out["acc"], out["pos"],
-         out["pos_step"], state)
+    _run(
+        params,
+        n_steps,
+        np.zeros(3),
+        np.array(vel),
+        force,
+        omega,
+        out["gyro"],
+        out["acc"],
+        out["pos"],
+        out["pos_step"],
+        state,
+    )
     out["gyro"] -= omega
     out["acc"] -= force
     return out
@@ -75,8 +86,7 @@ def test_rtk_fix_rate_latency_and_noise() -> None:
     # each fix arrives exactly its latency after it was taken, and was taken on the rate's grid
     assert np.all(updates - taken[updates] == round(latency / DT))
     assert np.all(taken[updates] % round(1.0 / (rate * DT)) == 0)
-    fixes = run["pos"][updates] - np.column_stack([taken[updates] * DT, np.zeros(len(updates)),
-                                                   np.zeros(len(updates))])
+    fixes = run["pos"][updates] - np.column_stack([taken[updates] * DT, np.zeros(len(updates)), np.zeros(len(updates))])
     bound = 5.0 / math.sqrt(2 * len(updates))
     assert abs(fixes[:, :2].std() / sh - 1.0) < bound
     assert abs(fixes[:, 2].std() / sv - 1.0) < bound

@@ -29,8 +29,9 @@ SEED = rigid_body.vehicle_seed(3, 0)
 
 def _gains() -> GainSet:
     tuned = GAIN_SETS["tuned"]
-    tilt = dataclasses.replace(tuned.attitude.roll, k_e=12.0, k_term=6.0, guard=0.39, kd_sqrt=3.0, kd_int=1.0,
-                               kd_lin=25.0)
+    tilt = dataclasses.replace(
+        tuned.attitude.roll, k_e=12.0, k_term=6.0, guard=0.39, kd_sqrt=3.0, kd_int=1.0, kd_lin=25.0
+    )
     return dataclasses.replace(tuned, attitude=AttitudeGains(roll=tilt, pitch=tilt, yaw=tuned.attitude.yaw))
 
 
@@ -61,14 +62,26 @@ def fly_kernel(profile: str) -> np.ndarray:
     kidx = np.array([0], dtype=np.int64)
     sp = np.zeros((1, SP_N))
     quad_x = np.zeros((1, rigid_body.state_n(profile)))
-    quad_x[0, Q_POS:Q_POS + 3] = (1.0, -2.0, 0.0)
+    quad_x[0, Q_POS : Q_POS + 3] = (1.0, -2.0, 0.0)
     quad_x[0, Q_EUL + 2] = 0.4
-    quad_plant = rigid_body.plant_rows(airframe.model_vector(A_SCALE, B_SCALE), airframe, profile, RealisticConfig(),
-                                       GUST, 3, 1, PHYSICS_DT)
+    quad_plant = rigid_body.plant_rows(
+        airframe.model_vector(A_SCALE, B_SCALE), airframe, profile, RealisticConfig(), GUST, 3, 1, PHYSICS_DT
+    )
     att_gains = _gains().attitude.pack()[None].copy()
-    args = (quad_plant, airframe.model_vector()[None, :].copy(), np.zeros((1, n_steps, 3)), np.zeros(1), att_gains,
-            np.zeros((1, 3, STATE_N)), np.zeros((0, R_N)), np.zeros((0, 9)), np.zeros((0, n_steps, 3)),
-            np.zeros((1, ACT_N)), np.zeros((5, max(Q_N, R_N))), np.zeros((8, M_N)))
+    args = (
+        quad_plant,
+        airframe.model_vector()[None, :].copy(),
+        np.zeros((1, n_steps, 3)),
+        np.zeros(1),
+        att_gains,
+        np.zeros((1, 3, STATE_N)),
+        np.zeros((0, R_N)),
+        np.zeros((0, 9)),
+        np.zeros((0, n_steps, 3)),
+        np.zeros((1, ACT_N)),
+        np.zeros((5, max(Q_N, R_N))),
+        np.zeros((8, M_N)),
+    )
     rows = []
     for k in range(N_SETPOINTS):
         euler, thrust = setpoints(k)
