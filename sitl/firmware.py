@@ -34,7 +34,7 @@ from .clock import SimClock
 from .commands import CAPABILITIES, FORCE_MAGIC, Command, CommandHandler, Commands
 from .config import DisturbanceConfig
 from .endpoint import Datagram, UdpEndpoint
-from .intake import OFFBOARD_STREAM_MAX_GAP_S, OFFBOARD_STREAM_MIN_S, SetpointIntake
+from .intake import SetpointIntake
 from .modes import UNAVAILABLE_MODES, Mode
 from .navigator import Navigator, Phase, Speeds
 from .param_protocol import ParamProtocol
@@ -48,7 +48,7 @@ from .vehicle_model import QuadModel, RoverModel
 
 __all__ = [
     "CAPABILITIES", "DATALINK_LOSS_ACTIONS", "FORCE_MAGIC", "LAND_DETECT_S", "NAN3", "OFFBOARD_LOSS_ACTIONS",
-    "OFFBOARD_STREAM_MAX_GAP_S", "OFFBOARD_STREAM_MIN_S", "Command", "CommandHandler", "FailsafeAction", "Firmware",
+    "Command", "CommandHandler", "FailsafeAction", "Firmware",
     "FirmwareStats", "Identity",
 ]
 
@@ -147,7 +147,7 @@ class Firmware:
 
     @property
     def offboard_ready(self) -> bool:
-        """Setpoints have been streaming long enough (and recently enough) for OFFBOARD."""
+        """PX4's offboard signal (``sitl.offboard``): OFFBOARD may engage, and stays engaged."""
         return self.intake.ready
 
     @property

@@ -1,11 +1,11 @@
 """A vehicle's setpoint intake under PX4's offboard contract.
 
 ``SetpointIntake`` takes SET_ATTITUDE_TARGET / SET_POSITION_TARGET_LOCAL_NED addressed to its
-vehicle, decodes them for the vehicle's kind (``sitl.setpoints``), keeps the latest usable one and
-times the stream: OFFBOARD may engage only after setpoints have streamed for
-``OFFBOARD_STREAM_MIN_S`` with no gap over ``OFFBOARD_STREAM_MAX_GAP_S`` (``ready``), and the
-supervisor's offboard-loss failsafe reads ``last_setpoint_us``.  Every decoded setpoint passes
-PX4's saturations first (``sitl.limits``: clamped, or rejected and counted in ``limits.stats``).
+vehicle, decodes them for the vehicle's kind (``sitl.setpoints``), keeps the latest usable one, its
+time and its PX4 control-mode flags.  ``ready`` is PX4's offboard signal (``sitl.offboard``): a
+setpoint younger than COM_OF_LOSS_T whose type has the estimates it needs; OFFBOARD engages only
+with it and the supervisor's offboard-loss failsafe fires without it.  Every decoded setpoint
+passes PX4's saturations first (``sitl.limits``: clamped, or rejected and counted in ``limits.stats``).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 from .limits import SetpointLimits
+from .offboard import ControlMode, Estimates, available, control_mode
 from .setpoints import (
     AttitudeSetpoint,
     BodyRateSetpoint,
@@ -27,41 +28,34 @@ from .vehicle_model import RoverModel
 if TYPE_CHECKING:
     from .firmware import Firmware
 
-OFFBOARD_STREAM_MIN_S = 1.0  # setpoints must have been streaming this long before OFFBOARD engages
-OFFBOARD_STREAM_MAX_GAP_S = 0.5  # ... with no gap longer than this (>= 2 Hz)
-
-
 class SetpointIntake:
-    """The offboard setpoints one ``Firmware`` received: the latest, and when the stream started and last ran."""
+    """The offboard setpoints one ``Firmware`` received: the latest, when it came and what it controls."""
 
     def __init__(self, firmware: Firmware) -> None:
         self._fw = firmware
         self.setpoint: Setpoint | None = None
-        self.stream_start_us: int | None = None
+        self.control_mode: ControlMode | None = None  # PX4's offboard_control_mode of the latest
         self.last_setpoint_us: int | None = None
+        self.estimates = Estimates()  # the SITL estimates the true state: valid unless a test says not
         self.limits = SetpointLimits(firmware.params)
 
     @property
     def ready(self) -> bool:
-        """Setpoints have been streaming long enough (and recently enough) for OFFBOARD."""
-        now = self._fw.clock.now_us
-        return (self.last_setpoint_us is not None and self.stream_start_us is not None
-                and now - self.last_setpoint_us <= OFFBOARD_STREAM_MAX_GAP_S * 1e6
-                and now - self.stream_start_us >= OFFBOARD_STREAM_MIN_S * 1e6)
+        """PX4's offboard signal: the latest setpoint is younger than COM_OF_LOSS_T and its estimates are valid."""
+        fw = self._fw
+        return available(self.control_mode, self.last_setpoint_us, fw.clock.now_us, fw.params["COM_OF_LOSS_T"],
+                         self.estimates)
 
     def accept(self, setpoint: Setpoint | None) -> None:
-        """Keep ``setpoint`` and time the stream; None (unusable) is only counted."""
+        """Keep ``setpoint``, its time and flags; None (unusable) is only counted."""
         if setpoint is not None:
             setpoint = self.limits.apply(setpoint, self._fw.home, self._fw.model.position_ned)
         if setpoint is None:
             self._fw.stats.bad_setpoints += 1
             return
-        now = self._fw.clock.now_us
-        last = self.last_setpoint_us
-        if last is None or now - last > OFFBOARD_STREAM_MAX_GAP_S * 1e6:
-            self.stream_start_us = now
-        self.last_setpoint_us = now
+        self.last_setpoint_us = self._fw.clock.now_us
         self.setpoint = setpoint
+        self.control_mode = control_mode(setpoint)
 
     def on_set_attitude_target(self, msg: Any) -> None:
         fw = self._fw

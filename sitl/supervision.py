@@ -1,8 +1,9 @@
 """A vehicle's supervision: the offboard-loss and data-link-loss failsafes, auto-disarm and the land detector.
 
-``Supervisor`` watches what the firmware receives (the GCS heartbeat, via ``on_heartbeat``; the
-setpoint stream, via the firmware's ``SetpointIntake``) and the model's ground contact, and acts
-on the firmware as PX4 would: a failsafe action, a disarm, the ``landed`` flag.
+``Supervisor`` watches what the firmware receives (the GCS heartbeat -- MAV_TYPE_GCS only, as in
+PX4 -- via ``on_heartbeat``; PX4's offboard signal, via the firmware's ``SetpointIntake``) and the
+model's ground contact, and acts on the firmware as PX4 would: a failsafe action, a disarm, the
+``landed`` flag.
 """
 
 from __future__ import annotations
@@ -57,7 +58,8 @@ class Supervisor:
         self._airborne_since_arm = False
 
     def on_heartbeat(self, msg: Any) -> None:
-        if msg.get_srcSystem() != self._fw.identity.sysid:
+        """PX4's GCS link: only a MAV_TYPE_GCS heartbeat counts (an onboard controller's does not)."""
+        if msg.type == mavlink.MAV_TYPE_GCS and msg.get_srcSystem() != self._fw.identity.sysid:
             self._last_gcs_heartbeat_us = self._fw.clock.now_us
             self._datalink_lost = False
 
@@ -69,9 +71,7 @@ class Supervisor:
         fw = self._fw
         now = fw.clock.now_us
         p = fw.params
-        last_setpoint_us = fw.intake.last_setpoint_us
-        if fw.mode is Mode.OFFBOARD and (last_setpoint_us is None
-                                         or now - last_setpoint_us > p["COM_OF_LOSS_T"] * 1e6):
+        if fw.mode is Mode.OFFBOARD and not fw.intake.ready:  # PX4's offboard signal lost (sitl.offboard)
             self._failsafe(OFFBOARD_LOSS_ACTIONS[int(p["COM_OBL_RC_ACT"])], "offboard signal lost")
         action = DATALINK_LOSS_ACTIONS.get(int(p["NAV_DLL_ACT"]))
         if (action is not None and fw.armed and not self._datalink_lost and self._last_gcs_heartbeat_us is not None

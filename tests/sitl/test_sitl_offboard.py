@@ -1,4 +1,4 @@
-"""PX4's offboard contract and setpoints: refusal before streaming, physical response, loss failsafes (Lockstep)."""
+"""PX4's offboard contract and setpoints: the offboard signal, physical response, loss failsafes (Lockstep)."""
 
 from __future__ import annotations
 
@@ -26,27 +26,65 @@ def level(h: Harness, thrust: float = HOVER, roll: float = 0.0, pitch: float = 0
     return lambda: h.client.attitude_target(euler_to_quaternion(roll, pitch, yaw), thrust, RATES_IGNORED)
 
 
-async def start_offboard(h: Harness, send, stream_s: float = 1.1) -> None:
+async def start_offboard(h: Harness, send, stream_s: float = 0.1) -> None:
     await h.stream(send, stream_s)
     send()
     assert await h.command(SET_MODE, *OFFBOARD) == ACCEPTED
     assert h.vehicle.firmware.mode is Mode.OFFBOARD
 
 
-async def test_offboard_is_refused_until_setpoints_have_streamed_for_a_second(quad: Harness) -> None:
-    assert await quad.command(SET_MODE, *OFFBOARD) == REJECTED
+async def test_offboard_needs_one_setpoint_younger_than_com_of_loss_t(quad: Harness) -> None:
+    """PX4's offboardCheck: no streaming duration, only a setpoint within COM_OF_LOSS_T (1 s)."""
+    assert await quad.command(SET_MODE, *OFFBOARD) == REJECTED  # no setpoint yet
     assert quad.client.last("STATUSTEXT").text == "Switching to Offboard is currently not available"
-    await quad.stream(level(quad), 0.6)
+    level(quad)()  # one setpoint, as MAVSDK's examples send before offboard.start()
+    assert await quad.command(SET_MODE, *OFFBOARD) == ACCEPTED
+    assert quad.vehicle.firmware.mode is Mode.OFFBOARD
+
+
+async def test_a_setpoint_older_than_com_of_loss_t_does_not_make_offboard_available(quad: Harness) -> None:
+    fw = quad.vehicle.firmware
+    level(quad)()
+    await quad.server.step()
+    await quad.until(lambda: not fw.offboard_ready, 2.0, "the setpoint aging out")
+    assert quad.server.now_s - fw.last_setpoint_s == pytest.approx(1.0, abs=1e-6)  # now >= timestamp + COM_OF_LOSS_T
     assert await quad.command(SET_MODE, *OFFBOARD) == REJECTED
-    await quad.stream(level(quad), 0.5)
+    quad.client.set_param("COM_OF_LOSS_T", 30.0)  # PX4 reads the timeout at check time
+    await quad.server.step()
+    assert fw.offboard_ready
     assert await quad.command(SET_MODE, *OFFBOARD) == ACCEPTED
 
 
-async def test_a_stream_slower_than_2_hz_never_makes_offboard_available(quad: Harness) -> None:
-    quad.client.set_param("COM_OF_LOSS_T", 30.0)
-    await quad.stream(level(quad), 3.0, rate_hz=1.5)
-    assert not quad.vehicle.firmware.offboard_ready
-    assert await quad.command(SET_MODE, *OFFBOARD) == REJECTED
+@pytest.mark.parametrize(("send", "invalid", "allowed"), [
+    ("position", "local_position", False), ("position", "local_velocity", True),
+    ("velocity", "local_velocity", False), ("velocity", "local_position", True),
+    ("attitude", "local_position", True), ("attitude", "local_velocity", True),
+])
+async def test_offboard_needs_the_estimate_its_setpoint_type_uses(quad: Harness, send: str, invalid: str,
+                                                                  allowed: bool) -> None:
+    setattr(quad.vehicle.firmware.intake.estimates, invalid, False)
+    if send == "position":
+        quad.client.position_target(POSITION_YAW, pos=(0.0, 0.0, -2.0))
+    elif send == "velocity":
+        quad.client.position_target(VELOCITY_YAW_RATE, vel=(0.0, 0.0, 0.0))
+    else:
+        level(quad)()
+    result = await quad.command(SET_MODE, *OFFBOARD)
+    assert result == (ACCEPTED if allowed else REJECTED)
+
+
+async def test_offboard_is_lost_when_the_estimate_its_setpoint_needs_goes_invalid(quad: Harness) -> None:
+    await quad.arm_and_take_off(3.0)
+    fw = quad.vehicle.firmware
+
+    def hold() -> None:
+        quad.client.position_target(POSITION_YAW, pos=(0.0, 0.0, -3.0))
+
+    await start_offboard(quad, hold)
+    fw.intake.estimates.local_position = False
+    hold()
+    await quad.until(lambda: fw.mode is not Mode.OFFBOARD, 0.1, "offboard signal lost")
+    assert fw.mode is Mode.AUTO_LOITER  # COM_OBL_RC_ACT 0 (PX4's default): position mode -> hold without RC
 
 
 async def test_attitude_setpoints_move_the_vehicle_as_commanded(quad: Harness) -> None:
@@ -170,6 +208,26 @@ async def test_data_link_loss_failsafe_after_com_dl_loss_t(quad: Harness) -> Non
     await quad.until(lambda: fw.mode is Mode.AUTO_LAND, 6.0, "data-link-loss failsafe")
     assert quad.server.now_s - last_heartbeat == pytest.approx(5.0, abs=0.01)
     assert "data link lost" in quad.client.last("STATUSTEXT").text
+
+
+async def test_only_gcs_heartbeats_count_for_the_data_link_as_in_px4(quad: Harness) -> None:
+    """PX4's dataLinkCheck watches MAV_TYPE_GCS heartbeats; a companion (ONBOARD_CONTROLLER) is not a GCS."""
+    quad.client.set_param("NAV_DLL_ACT", 3.0)  # land
+    quad.client.set_param("COM_DL_LOSS_T", 5.0)
+
+    def companion_heartbeat() -> None:
+        quad.client.send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                                           mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+
+    companion_heartbeat()
+    await quad.arm_and_take_off(2.0)
+    fw = quad.vehicle.firmware
+    await quad.stream(companion_heartbeat, 7.0, rate_hz=1.0)
+    assert fw.mode is Mode.AUTO_LOITER  # no GCS ever seen: no data link to lose
+    quad.client.heartbeat()  # a GCS appears ...
+    await quad.stream(companion_heartbeat, 7.0, rate_hz=1.0)  # ... and goes; the companion's beats don't count
+    assert fw.mode is Mode.AUTO_LAND
+    assert any("data link lost" in m.text for m in quad.client.of_type("STATUSTEXT"))
 
 
 async def test_rover_drives_forward_velocity_and_yaw_rate(rover: Harness) -> None:
