@@ -58,8 +58,9 @@ def _set(v: tuple[float, float, float]) -> bool:
 def control_mode(setpoint: Setpoint) -> ControlMode:
     """The flags PX4's receiver publishes for ``setpoint``."""
     if isinstance(setpoint, PositionSetpoint):
-        return ControlMode(position=_set(setpoint.position), velocity=_set(setpoint.velocity),
-                           acceleration=_set(setpoint.acceleration))
+        return ControlMode(
+            position=_set(setpoint.position), velocity=_set(setpoint.velocity), acceleration=_set(setpoint.acceleration)
+        )
     if isinstance(setpoint, AttitudeSetpoint):
         return ControlMode(attitude=True)
     if isinstance(setpoint, BodyRateSetpoint):
@@ -68,13 +69,17 @@ def control_mode(setpoint: Setpoint) -> ControlMode:
     return ControlMode(velocity=True)  # a rover's (speed, yaw rate): a velocity setpoint
 
 
-def available(mode: ControlMode | None, last_us: int | None, now_us: int, loss_timeout_s: float,
-              estimates: Estimates) -> bool:
+def available(
+    mode: ControlMode | None, last_us: int | None, now_us: int, loss_timeout_s: float, estimates: Estimates
+) -> bool:
     """PX4's offboard check: a recent setpoint whose type has the estimate it needs."""
     if mode is None or last_us is None:
         return False
     recent = now_us < last_us + round(loss_timeout_s * 1e6)
     if not (mode.any and recent):
         return False
-    return not ((mode.position and not estimates.local_position) or (mode.velocity and not estimates.local_velocity)
-                or (mode.acceleration and not estimates.attitude))
+    return not (
+        (mode.position and not estimates.local_position)
+        or (mode.velocity and not estimates.local_velocity)
+        or (mode.acceleration and not estimates.attitude)
+    )

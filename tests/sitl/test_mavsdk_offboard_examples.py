@@ -51,17 +51,18 @@ async def example_setup() -> AsyncIterator[tuple[SitlServer, Any]]:
     """A real-time SITL quad on free ports and MAVSDK connected to it as the examples connect."""
     base = free_port_block(1)
     config = SitlConfig(clock=RealTime(SPEEDUP), ports=Ports(remote_base=base, local_base=0, bind_host=LOOPBACK))
-    async with SitlServer([parse_vehicle_spec("quad:alpha")], config) as server:
-        # The examples' System() is a ground station listening where the vehicle sends (PX4: 14540).
-        async with Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION)) as sdk:
-            await sdk.add_any_connection(f"udpin://{LOOPBACK}:{server.vehicles[0].remote[1]}")
-            drone = await sdk.first_autopilot(timeout_s=20.0)
-            assert drone is not None
-            yield server, drone
+    # The examples' System() is a ground station listening where the vehicle sends (PX4: 14540).
+    sdk_config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with SitlServer([parse_vehicle_spec("quad:alpha")], config) as server, Mavsdk(sdk_config) as sdk:
+        await sdk.add_any_connection(f"udpin://{LOOPBACK}:{server.vehicles[0].remote[1]}")
+        drone = await sdk.first_autopilot(timeout_s=20.0)
+        assert drone is not None
+        yield server, drone
 
 
-async def first(stream: AsyncIterator[Any], condition: Callable[[Any], bool], what: str,
-                timeout: float = SETTLE_S) -> Any:
+async def first(
+    stream: AsyncIterator[Any], condition: Callable[[Any], bool], what: str, timeout: float = SETTLE_S
+) -> Any:
     """The first item of a MAVSDK subscription that satisfies ``condition`` (fails after ``timeout``)."""
     last = None
     try:
@@ -81,12 +82,17 @@ def angle_error_deg(a: float, b: float) -> float:
 async def wait_connected(drone: Any, telemetry: TelemetryAsync, position: str) -> None:
     """The examples' "Waiting for drone to connect..." and "... to have a global position estimate"."""
     assert await drone.is_connected()  # (the state stream only reports changes: first_autopilot saw it)
-    await first(telemetry.subscribe_health(),
-                lambda h: getattr(h, position) and h.is_home_position_ok, f"health: {position}", timeout=20.0)
+    await first(
+        telemetry.subscribe_health(),
+        lambda h: getattr(h, position) and h.is_home_position_ok,
+        f"health: {position}",
+        timeout=20.0,
+    )
 
 
-async def stop_and_land(server: SitlServer, offboard: OffboardAsync, action: ActionAsync,
-                        telemetry: TelemetryAsync) -> None:
+async def stop_and_land(
+    server: SitlServer, offboard: OffboardAsync, action: ActionAsync, telemetry: TelemetryAsync
+) -> None:
     fw = server.vehicles[0].firmware
     await offboard.stop()  # the examples' "-- Stopping offboard": MAVSDK switches to HOLD
     assert await first(telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, "HOLD")
@@ -110,8 +116,11 @@ async def test_offboard_attitude_example() -> None:
         for roll in (30.0, -30.0, 0.0):  # "-- Roll 30 / -30 / 0 at 60% thrust"
             await offboard.set_attitude(Attitude(roll, 0.0, 0.0, 0.6))
             await asyncio.sleep(1.0)
-            euler = await first(telemetry.subscribe_attitude_euler(),
-                                lambda e, r=roll: abs(e.roll_deg - r) < ATTITUDE_TOL_DEG, f"roll {roll} deg")
+            euler = await first(
+                telemetry.subscribe_attitude_euler(),
+                lambda e, r=roll: abs(e.roll_deg - r) < ATTITUDE_TOL_DEG,
+                f"roll {roll} deg",
+            )
             assert abs(euler.pitch_deg) < ATTITUDE_TOL_DEG and angle_error_deg(euler.yaw_deg, 0.0) < YAW_TOL_DEG
             assert math.degrees(server.vehicles[0].model.kinematics().euler[0]) == pytest.approx(roll, abs=2.0)
         await stop_and_land(server, offboard, action, telemetry)
@@ -137,8 +146,11 @@ async def test_offboard_position_ned_example() -> None:
                 return math.dist((p.north_m, p.east_m, p.down_m), target) < POSITION_TOL_M
 
             await first(telemetry.subscribe_position_velocity_ned(), reached, f"position {north, east, down}")
-            await first(telemetry.subscribe_attitude_euler(),
-                        lambda e, y=yaw: angle_error_deg(e.yaw_deg, y) < YAW_TOL_DEG, f"yaw {yaw}")
+            await first(
+                telemetry.subscribe_attitude_euler(),
+                lambda e, y=yaw: angle_error_deg(e.yaw_deg, y) < YAW_TOL_DEG,
+                f"yaw {yaw}",
+            )
         await stop_and_land(server, offboard, action, telemetry)
 
 
@@ -152,8 +164,15 @@ async def test_offboard_velocity_ned_example() -> None:
         await offboard.start()
         assert server.vehicles[0].firmware.mode is Mode.OFFBOARD
 
-        legs = [(0.0, 0.0, -2.0, 0.0), (2.0, 0.0, 0.0, 90.0), (-2.0, 0.0, 0.0, 270.0), (0.0, -2.0, 0.0, 90.0),
-                (0.0, 2.0, 0.0, 90.0), (0.0, 0.0, 0.0, 180.0), (0.0, 0.0, 1.0, 0.0)]
+        legs = [
+            (0.0, 0.0, -2.0, 0.0),
+            (2.0, 0.0, 0.0, 90.0),
+            (-2.0, 0.0, 0.0, 270.0),
+            (0.0, -2.0, 0.0, 90.0),
+            (0.0, 2.0, 0.0, 90.0),
+            (0.0, 0.0, 0.0, 180.0),
+            (0.0, 0.0, 1.0, 0.0),
+        ]
         for (vn, ve, vd, yaw), sleep_s in zip(legs, (3.0, 1.0, 1.0, 1.0, 1.0, 0.5, 1.0), strict=True):
             await offboard.set_velocity_ned(VelocityNedYaw(vn, ve, vd, yaw))
             await asyncio.sleep(sleep_s)  # the example's 4 s (2 s), shortened; the climb leaves room to descend
@@ -163,7 +182,10 @@ async def test_offboard_velocity_ned_example() -> None:
                 return math.dist((v.north_m_s, v.east_m_s, v.down_m_s), target) < VELOCITY_TOL_MPS
 
             await first(telemetry.subscribe_position_velocity_ned(), flying, f"velocity {vn, ve, vd}")
-            await first(telemetry.subscribe_attitude_euler(),
-                        lambda e, y=yaw: angle_error_deg(e.yaw_deg, y) < YAW_TOL_DEG, f"yaw {yaw}")
+            await first(
+                telemetry.subscribe_attitude_euler(),
+                lambda e, y=yaw: angle_error_deg(e.yaw_deg, y) < YAW_TOL_DEG,
+                f"yaw {yaw}",
+            )
             assert not server.vehicles[0].firmware.landed
         await stop_and_land(server, offboard, action, telemetry)
