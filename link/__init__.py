@@ -7,7 +7,7 @@ control code.
 """
 
 from .commands import CommandPolicy
-from .connection import Connection, Subscription, open_connection
+from .connection import COMPANION, QGC, Connection, Identity, Subscription, open_connection
 from .dialect import LandedState, MAVLinkMessage, MavResult, mavlink
 from .errors import CommandFailed, CommandTimeout, ConnectionClosed, LinkError, LinkTimeout
 from .modes import (
@@ -39,6 +39,8 @@ from .urls import parse_url
 from .vehicle import Vehicle, VehicleStats, wait_vehicle
 
 __all__ = [
+    "COMPANION",
+    "QGC",
     "Attitude",
     "AttitudeStream",
     "Battery",
@@ -54,6 +56,7 @@ __all__ = [
     "Gps",
     "Heartbeat",
     "Home",
+    "Identity",
     "LandedState",
     "LinkError",
     "LinkTimeout",

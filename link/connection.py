@@ -4,6 +4,14 @@ Incoming messages are demultiplexed by sender ``(system_id, component_id)``
 and fanned out synchronously to subscribers, so several vehicles can share
 one port (as behind mavlink-router).  Replies go to the address each system
 was last heard from.
+
+The connection speaks as one ``Identity``: the source ids of what it sends and
+the MAV_TYPE of its HEARTBEAT.  The default, ``COMPANION``, is a companion
+computer's own: system ``COMPANION_SYSTEM_ID`` (200), component 191
+MAV_COMP_ID_ONBOARD_COMPUTER, MAV_TYPE_ONBOARD_CONTROLLER -- not a ground
+station's (QGroundControl is 255/190 MAV_TYPE_GCS, ``QGC``), so it neither
+clashes with a real GCS behind a router nor counts as one for the autopilot's
+GCS-loss failsafe (docs/fly.md).
 """
 
 from __future__ import annotations
@@ -11,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Callable, Coroutine
+from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, TypeVar
 
@@ -22,7 +31,8 @@ from .tlog import PacketRecorder
 from .transport import Peer, Transport, open_transport
 from .urls import Endpoint, parse_url
 
-__all__ = ["Connection", "MessageHandler", "Subscription", "open_connection"]
+__all__ = ["COMPANION", "COMPANION_SYSTEM_ID", "QGC", "Connection", "Identity", "MessageHandler", "Subscription",
+           "open_connection"]
 
 _log = logging.getLogger(__name__)
 
@@ -31,6 +41,33 @@ _SEQ_MODULO = 256
 MessageHandler = Callable[[MAVLinkMessage], None]
 _SubscriptionKey = tuple[int | None, int | None]
 _T = TypeVar("_T")
+
+# One fixed system id for a companion that talks to several vehicles (it cannot borrow each
+# vehicle's id): outside the ids fleets use (1..N), below the GCS range (MAVSDK's ground station
+# 245, MAVProxy/QGC 255) and within PX4's MAV_SYS_ID range (1..250).
+COMPANION_SYSTEM_ID = 200
+
+
+@dataclass(frozen=True)
+class Identity:
+    """Who a connection speaks as: source system / component ids and the HEARTBEAT's MAV_TYPE."""
+
+    system_id: int = COMPANION_SYSTEM_ID
+    component_id: int = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
+    mav_type: int = mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.system_id <= 255 or not 0 <= self.component_id <= 255:
+            raise ValueError(f"source ids must be 1-255 / 0-255, got {self.system_id}/{self.component_id}")
+
+    def heartbeat(self) -> MAVLinkMessage:
+        """The HEARTBEAT this identity sends (not an autopilot: MAV_AUTOPILOT_INVALID)."""
+        return mavlink.MAVLink_heartbeat_message(self.mav_type, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                 mavlink.MAV_STATE_ACTIVE, 3)
+
+
+COMPANION = Identity()
+QGC = Identity(255, mavlink.MAV_COMP_ID_MISSIONPLANNER, mavlink.MAV_TYPE_GCS)  # QGroundControl's (and MAVProxy's)
 
 
 class Subscription:
@@ -70,15 +107,14 @@ class Connection:
         url: str,
         endpoint: Endpoint,
         *,
-        source_system: int = 255,
-        source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+        identity: Identity = COMPANION,
         recorder: PacketRecorder | None = None,
         signing: Signing | None = None,
     ) -> None:
-        if not 1 <= source_system <= 255 or not 0 <= source_component <= 255:
-            raise ValueError(f"source ids must be 1-255 / 0-255, got {source_system}/{source_component}")
         self.url = url
         self.endpoint = endpoint
+        self.identity = identity
+        source_system, source_component = identity.system_id, identity.component_id
         self.source_system = source_system
         self.source_component = source_component
         self.stats = ConnectionStats()
@@ -218,16 +254,14 @@ class Connection:
         return True
 
     def start_heartbeat(self, rate_hz: float = 1.0) -> None:
-        """Send a GCS HEARTBEAT (MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID) at ``rate_hz`` until close (idempotent)."""
+        """Send this identity's HEARTBEAT (MAV_AUTOPILOT_INVALID) at ``rate_hz`` until close (idempotent)."""
         if rate_hz <= 0:
             raise ValueError(f"heartbeat rate must be positive, got {rate_hz}")
         if self._heartbeat_task is None:
             self._heartbeat_task = self.spawn(self._send_heartbeats(1.0 / rate_hz), name=f"{self.url} heartbeat")
 
     async def _send_heartbeats(self, period_s: float) -> None:
-        heartbeat = mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
-        )
+        heartbeat = self.identity.heartbeat()
         while True:
             self.send(heartbeat)
             await asyncio.sleep(period_s)
@@ -290,8 +324,7 @@ class Connection:
 async def open_connection(
     url: str,
     *,
-    source_system: int = 255,
-    source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER,
+    identity: Identity = COMPANION,
     recorder: PacketRecorder | None = None,
     signing: Signing | None = None,
 ) -> Connection:
@@ -299,7 +332,8 @@ async def open_connection(
 
     ``url`` is one of ``udpin://HOST:PORT`` (listen), ``udp://`` (same),
     ``udpout://HOST:PORT`` (send first), ``tcp://HOST:PORT`` (client) or
-    ``serial:///dev/DEVICE[:BAUD]`` (needs pyserial).  ``recorder`` (e.g. a
+    ``serial:///dev/DEVICE[:BAUD]`` (needs pyserial).  The connection speaks as
+    ``identity`` (default ``COMPANION``; ``QGC`` for a ground station).  ``recorder`` (e.g. a
     :class:`~link.tlog.TlogRecorder`) receives every packet in both
     directions; the connection owns it and closes it on close.  With
     ``signing`` (a :class:`~link.signing.Signing`) every packet sent is signed
@@ -308,8 +342,7 @@ async def open_connection(
     """
     endpoint = parse_url(url)
     connection = Connection(
-        url, endpoint, source_system=source_system, source_component=source_component, recorder=recorder,
-        signing=signing,
+        url, endpoint, identity=identity, recorder=recorder, signing=signing,
     )
     await connection._open()
     return connection

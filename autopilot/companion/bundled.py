@@ -29,7 +29,18 @@ import numpy as np
 
 from autopilot.mission import Mission
 from autopilot.sitl_specs import sitl_config, vehicle_specs
-from link import CommandPolicy, Connection, MAVLinkMessage, TlogRecorder, Vehicle, mavlink, open_connection
+from link import (
+    COMPANION,
+    QGC,
+    CommandPolicy,
+    Connection,
+    Identity,
+    MAVLinkMessage,
+    TlogRecorder,
+    Vehicle,
+    mavlink,
+    open_connection,
+)
 from link.signing import Signing
 from sitl.clock import LOCKSTEP_UNIX_EPOCH_US, Lockstep, RealTime
 from sitl.config import DisturbanceConfig
@@ -47,8 +58,9 @@ PORT_ATTEMPTS = 20
 # In lockstep an ACK lost to --link-loss is re-asked soon (simulation time; PX4 disarms 10 s after
 # arming without a takeoff); the timeout grows with the link's round trip.
 LOCKSTEP_COMMAND_POLICY = CommandPolicy(timeout_s=0.1, retries=10)
-# The bundled vehicles obey only the companion (link's default source identity: GCS 255, component 190).
-COMPANION_PEER = (255, mavlink.MAV_COMP_ID_MISSIONPLANNER)
+# The bundled vehicles obey only the companion's identity (link.COMPANION by default, 200:191) and a
+# ground station as QGroundControl identifies itself (255:190).
+QGC_PEER = (QGC.system_id, QGC.component_id)
 TIMER_YIELDS = 8  # event-loop turns after waking link timers, so what they send goes out before the next tick
 
 
@@ -189,11 +201,11 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
                            lockstep: bool = False, speedup: float = 1.0, latency_s: float = 0.0,
                            loss: float = 0.0, jitter_s: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
                            seed: int | None = None, signing_key: bytes | None = None,
-                           ) -> AsyncIterator[BundledVehicles]:
+                           identity: Identity = COMPANION) -> AsyncIterator[BundledVehicles]:
     """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``).
 
     The link faults (``sitl.faults``, both directions) draw from ``seed`` (None: the mission's).
-    The vehicles obey only the companion's identity (``COMPANION_PEER``); with ``signing_key`` both
+    The vehicles obey only the companion's ``identity`` (and ``QGC_PEER``); with ``signing_key`` both
     sides sign everything and accept only signed packets (``link.signing``, ``sitl.signing``).
     """
     specs = vehicle_specs(mission)
@@ -207,13 +219,14 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
             mission, clock=Lockstep() if lockstep else RealTime(speedup), faults=faults, disturbance=disturbance,
             gains=mission.gain_set(mission.resolve_gains("fly", gains)), tick_s=sitl_tick_s(rate_hz),
             ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK),
-            signing_key=signing_key, allow=(COMPANION_PEER,), **overrides)
+            signing_key=signing_key, allow=((identity.system_id, identity.component_id), QGC_PEER), **overrides)
         server = SitlServer(specs, config)
         clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)
         async with contextlib.AsyncExitStack() as stack:
             try:
                 connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog", clock,
-                                             None if signing_key is None else Signing(signing_key, link_id=i))
+                                             None if signing_key is None else Signing(signing_key, link_id=i),
+                                             identity)
                                for i, s in enumerate(specs)]
             except OSError:  # the block was taken meanwhile: another one
                 if attempt == PORT_ATTEMPTS - 1:
@@ -242,8 +255,8 @@ def _paper_disturbance(d: DisturbanceConfig) -> Disturbance | None:
 
 
 async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, clock: Clock,
-                  signing: Signing | None = None) -> Connection:
+                  signing: Signing | None = None, identity: Identity = COMPANION) -> Connection:
     recorder = TlogRecorder(tlog, clock=lambda: clock.unix_epoch_s + clock.now())
-    connection = await open_connection(url, recorder=recorder, signing=signing)
+    connection = await open_connection(url, identity=identity, recorder=recorder, signing=signing)
     stack.push_async_callback(connection.close)
     return connection

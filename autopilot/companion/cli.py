@@ -35,12 +35,14 @@ from autopilot.mission import Mission, load_mission
 from autopilot.output_dir import run_dir
 from autopilot.report import print_report, write_metrics
 from autopilot.run_report import json_safe, run_metrics, write_run
+from link import COMPANION
 from link.signing import KEY_FILE_ENV, SigningKeyError, read_key_file
 
 from .clock import Clock, RealTimeClock
 from .craft import Target
 from .errors import FlightError
 from .live import LiveView
+from .options import parse_identity
 from .runner import Companion, FlightResult, FlyOptions, LoopTiming
 from .targets import Endpoint, open_targets, vehicle_endpoints
 
@@ -79,6 +81,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, metavar="DIR",
                    help="output folder (default: a new out/<mission>-<UTC time>/, out/latest points at it)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--identity", default=None, metavar="SYSID[:COMPID[:onboard|gcs]]",
+                   help="the companion's MAVLink identity (default 200:191:onboard, a companion computer's; "
+                        "docs/fly.md)")
     p.add_argument("--signing-key", metavar="FILE", default=None,
                    help="MAVLink 2 signing key file (64 hex digits, or a passphrase hashed with SHA-256): sign "
                         f"everything, accept only signed packets (default: ${KEY_FILE_ENV}; docs/safety.md)")
@@ -110,9 +115,13 @@ def fly_options(args: argparse.Namespace, mission: Mission) -> FlyOptions:
     if not low <= rate_hz <= high:
         where = "--rate" if args.rate is not None else f"{mission.source}: rate_hz (fly's loop rate)"
         raise UserError(f"{where}: expected a rate in {low:g}..{high:g} Hz, got {rate_hz:g}")
+    try:
+        identity = COMPANION if args.identity is None else parse_identity(args.identity)
+    except ValueError as exc:
+        raise UserError(f"--identity: {exc}") from None
     return FlyOptions(controller=mission.resolve_controller(args.controller),
                       gains=mission.resolve_gains("fly", args.gains), rate_hz=rate_hz,
-                      delay_compensation=not args.no_delay_compensation)
+                      delay_compensation=not args.no_delay_compensation, identity=identity)
 
 
 def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledSettings | None:
@@ -256,7 +265,8 @@ async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, 
     flight = flight or _Flight()
     if bundled is None:
         clock: Clock = RealTimeClock()
-        async with open_targets(endpoints, out, lambda: clock.unix_epoch_s + clock.now(), signing_key) as targets:
+        async with open_targets(endpoints, out, lambda: clock.unix_epoch_s + clock.now(), signing_key,
+                                options.identity) as targets:
             flight.tlogs = _tlog_paths(out, targets)
             yield Companion(mission, targets, clock, options)
         return
@@ -265,7 +275,8 @@ async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, 
     async with bundled_vehicles(mission, gains=options.gains, rate_hz=options.rate_hz, out_dir=out,
                                 lockstep=bundled.lockstep, speedup=bundled.speedup, latency_s=bundled.latency_s,
                                 loss=bundled.loss, jitter_s=bundled.jitter_s, duplicate=bundled.duplicate,
-                                reorder=bundled.reorder, seed=bundled.seed, signing_key=signing_key) as sitl:
+                                reorder=bundled.reorder, seed=bundled.seed, signing_key=signing_key,
+                                identity=options.identity) as sitl:
         flight.tlogs = _tlog_paths(out, sitl.targets)
         yield sitl.companion(mission, options)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from autopilot.errors import UserError
 from autopilot.mission import Mission
-from link import TlogRecorder, open_connection, parse_url
+from link import COMPANION, Identity, TlogRecorder, open_connection, parse_url
 from link.signing import Signing
 
 from .craft import Target
@@ -85,7 +85,7 @@ def _check_shared_urls(endpoints: Mapping[str, Endpoint]) -> None:
 
 @contextlib.asynccontextmanager
 async def open_targets(endpoints: Mapping[str, Endpoint], out_dir: Path, unix_time: Callable[[], float],
-                       signing_key: bytes | None = None) -> AsyncIterator[list[Target]]:
+                       signing_key: bytes | None = None, identity: Identity = COMPANION) -> AsyncIterator[list[Target]]:
     """One connection per distinct URL, each recording ``out_dir/<names>.tlog`` (signed with ``signing_key``)."""
     by_url: dict[str, list[str]] = {}
     for name, endpoint in endpoints.items():
@@ -96,7 +96,7 @@ async def open_targets(endpoints: Mapping[str, Endpoint], out_dir: Path, unix_ti
             recorder = TlogRecorder(out_dir / f"{'+'.join(names)}.tlog", clock=unix_time)
             signing = None if signing_key is None else Signing(signing_key, link_id=link_id % 256)
             try:
-                connection = await open_connection(url, recorder=recorder, signing=signing)
+                connection = await open_connection(url, identity=identity, recorder=recorder, signing=signing)
             except (OSError, ImportError) as exc:
                 raise UserError(f"--connect: cannot open {url}: {exc}") from None
             stack.push_async_callback(connection.close)

@@ -17,14 +17,12 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 
-from link import Connection, mavlink
+from link import Connection
 
 from .clock import Clock
 from .errors import FlightError
 
 GCS_HEARTBEAT_HZ = 1.0
-GCS_HEARTBEAT = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                  mavlink.MAV_STATE_ACTIVE, 3)
 GC_YOUNG = 0  # generation collected after every tick
 GC_MIDDLE, GC_MIDDLE_EVERY = 1, 100  # and the next one every this many ticks (the oldest: after the flight)
 
@@ -152,4 +150,4 @@ class Ticker:
         failsafe counts them in the vehicle's time, which in lockstep is not wall time)."""
         for connection in {id(c): c for c in self._connections()}.values():
             if not connection.closed:
-                connection.send(GCS_HEARTBEAT)
+                connection.send(connection.identity.heartbeat())  # its identity's MAV_TYPE (link.connection)

@@ -13,9 +13,10 @@ from pymavlink import mavutil
 from autopilot.companion.bundled import BundledVehicles, bundled_vehicles
 from autopilot.companion.runner import Companion, FlyOptions
 from autopilot.mission import Mission, parse_mission
+from link import COMPANION
 
 PAPER = Path(__file__).resolve().parents[2] / "missions" / "paper-spiral.toml"
-GCS_SYSTEM = 255
+GCS_SYSTEM = COMPANION.system_id  # what the companion sends as (link.COMPANION: 200)
 OFFBOARD_MAIN_MODE = 6
 LAND = (4, 6)  # PX4 AUTO.LAND main, sub mode
 LOITER = (4, 3)

@@ -14,7 +14,7 @@ from autopilot.companion.flight_modes import check_thrust_semantics, flight_mode
 from autopilot.companion.setpoint_paths import ArduCopterGuidedNoGpsAttitude, setpoint_path
 from autopilot.companion.vehicle_params import read_param
 from autopilot.control.loop import SP_N
-from link import Connection, Vehicle, do_set_mode_params, open_connection, wait_vehicle
+from link import Connection, Identity, Vehicle, do_set_mode_params, open_connection, wait_vehicle
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(30)]
 
@@ -38,7 +38,7 @@ class FakeArduCopter:
 
 @pytest_asyncio.fixture
 async def copter_link() -> AsyncIterator[tuple[Vehicle, FakeArduCopter]]:
-    autopilot = await open_connection("udpin://127.0.0.1:0", source_system=1, source_component=1)
+    autopilot = await open_connection("udpin://127.0.0.1:0", identity=Identity(1, 1, mavlink.MAV_TYPE_QUADROTOR))
     port = autopilot.local_address[1]
     gcs = await open_connection(f"udpout://127.0.0.1:{port}")
     fake = FakeArduCopter(autopilot, guid_options=0)

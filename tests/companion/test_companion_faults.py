@@ -17,6 +17,7 @@ from companion_helpers import PAPER, read_tlog, received
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.companion.targets import free_port_block
+from link import COMPANION
 
 MEMORY_CAP_BYTES = 1_500_000_000  # a planner sized by a diverged number dies here instead of taking the machine
 PEAK_RSS_BOUND_KB = 1_000_000
@@ -69,7 +70,8 @@ def landed_or_landing(tlog: Path) -> bool:
     states = received(messages, "EXTENDED_SYS_STATE")
     if states and states[-1].landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND:
         return True
-    lands = [m._timestamp for m in messages if m.get_type() == "COMMAND_LONG" and m.get_srcSystem() == 255
+    ours = COMPANION.system_id
+    lands = [m._timestamp for m in messages if m.get_type() == "COMMAND_LONG" and m.get_srcSystem() == ours
              and m.command == mavlink.MAV_CMD_DO_SET_MODE and round(m.param2) == LAND_MAIN
              and round(m.param3) == LAND_SUB]
     acks = [m for m in received(messages, "COMMAND_ACK") if m.command == mavlink.MAV_CMD_DO_SET_MODE
@@ -133,7 +135,7 @@ offset_m = [-2.0, 2.0, 0.0]
 def _mission_started(out: Path) -> bool:
     """The companion streams setpoints to the leader (it is flying: OFFBOARD accepted)."""
     tlog = out / "leader.tlog"
-    return tlog.exists() and any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() != 255
+    return tlog.exists() and any(m.get_type() == "HEARTBEAT" and m.get_srcSystem() != COMPANION.system_id
                                  and m.custom_mode >> 16 & 0xFF == 6 for m in read_tlog(tlog))
 
 

@@ -13,6 +13,7 @@ import pytest
 from companion_helpers import OFFBOARD_MAIN_MODE, mode_requests, read_tlog, received, sent, short_paper_mission
 
 from autopilot.cli import main
+from link import COMPANION
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -60,7 +61,8 @@ def test_every_tlog_replays_with_the_setpoints_sent_and_the_telemetry_received(c
         times = [m._timestamp for m in messages]
         assert times == sorted(times) and times[0] > 1.7e9  # companion clock (lockstep epoch), in order
         assert len(received(messages, "HEARTBEAT")) > 10 and len(sent(messages, "HEARTBEAT")) > 10
-        assert len([m for m in messages if m.get_srcSystem() != 255]) >= doc["link"][name]["rx_messages"]
+        theirs = [m for m in messages if m.get_srcSystem() != COMPANION.system_id]
+        assert len(theirs) >= doc["link"][name]["rx_messages"]
         assert len(received(messages, "LOCAL_POSITION_NED")) > 12 * 90  # requested at the loop rate, 100 Hz
         if name in QUADS:
             setpoints = sent(messages, "SET_ATTITUDE_TARGET")

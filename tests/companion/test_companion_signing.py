@@ -11,6 +11,7 @@ import pytest
 from companion_helpers import read_tlog, short_paper_mission
 
 from autopilot.cli import main
+from link import COMPANION
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -38,7 +39,7 @@ def test_a_signed_short_flight_meets_table_4(tmp_path, monkeypatch) -> None:
         assert vehicle["max_xy_error_after_disturbance_m"] < 0.02
     messages = read_tlog(out / "leader.tlog")
     assert len(messages) > 1000 and all(m.get_msgbuf()[2] & 1 for m in messages)  # both directions signed
-    assert {m.get_srcSystem() for m in messages} == {1, 255}
+    assert {m.get_srcSystem() for m in messages} == {1, COMPANION.system_id}
 
 
 @pytest.mark.parametrize(("content", "expected"), [(None, "cannot read"), ("  \n", "is empty")])

@@ -81,7 +81,7 @@ async def test_refusals_are_returned_or_raised_on_check(
 async def test_acks_for_other_commands_or_other_gcs_are_ignored(fast_vehicle: Vehicle, fake: FakeAutopilot) -> None:
     fake.ack_scripts[ARM] = AckScript(drop_first=1)
     fake.send(mavlink.MAVLink_command_ack_message(ARM, MavResult.DENIED, 0, 0, 42, 190))  # to another GCS
-    fake.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_NAV_LAND, MavResult.DENIED, 0, 0, 255, 190))
+    fake.send(mavlink.MAVLink_command_ack_message(mavlink.MAV_CMD_NAV_LAND, MavResult.DENIED, 0, 0, 200, 191))
     assert await fast_vehicle.arm() is MavResult.ACCEPTED
 
 

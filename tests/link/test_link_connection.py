@@ -10,7 +10,17 @@ from link_fake_autopilot import LOOPBACK, AckScript, FakeAutopilot
 from link_test_helpers import SpawnFake, leaked_tasks, start_endless_wait
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from link import Connection, ConnectionClosed, LinkTimeout, MAVLinkMessage, Vehicle, open_connection, wait_vehicle
+from link import (
+    QGC,
+    Connection,
+    ConnectionClosed,
+    Identity,
+    LinkTimeout,
+    MAVLinkMessage,
+    Vehicle,
+    open_connection,
+    wait_vehicle,
+)
 
 pytestmark = [pytest.mark.asyncio, pytest.mark.timeout(20)]
 
@@ -57,8 +67,9 @@ async def test_udpout_sends_first_and_receives_replies() -> None:
         connection.start_heartbeat(rate_hz=20)
         connection.start_heartbeat(rate_hz=20)  # idempotent
         heartbeats = await fake.wait_received("HEARTBEAT", count=3)
-        assert all(m.type == mavlink.MAV_TYPE_GCS and m.autopilot == mavlink.MAV_AUTOPILOT_INVALID for m in heartbeats)
-        assert {(m.get_srcSystem(), m.get_srcComponent()) for m in heartbeats} == {(255, 190)}
+        assert all(m.type == mavlink.MAV_TYPE_ONBOARD_CONTROLLER and m.autopilot == mavlink.MAV_AUTOPILOT_INVALID
+                   for m in heartbeats)  # a companion computer's identity by default, not a GCS's
+        assert {(m.get_srcSystem(), m.get_srcComponent()) for m in heartbeats} == {(200, 191)}
         assert all(m.get_msgbuf()[0] == mavlink.PROTOCOL_MARKER_V2 for m in heartbeats)  # MAVLink 2 framing
         vehicle = await wait_vehicle(connection, timeout=5)
         assert vehicle.source == (1, 1)
@@ -188,3 +199,19 @@ async def test_close_fails_waiters_cancels_tasks_and_forbids_sending() -> None:
         connection.send(statustext("too late"))
     await fake.close()
     assert leaked_tasks() == []
+
+
+async def test_a_connection_speaks_as_its_identity_qgc_for_a_ground_station() -> None:
+    fake = FakeAutopilot(heartbeat_hz=20)
+    _, port = await fake.start_udp(remote=None)
+    connection = await open_connection(f"udpout://{LOOPBACK}:{port}", identity=QGC)
+    try:
+        connection.start_heartbeat(rate_hz=20)
+        heartbeats = await fake.wait_received("HEARTBEAT", count=2)
+        ids = {(m.get_srcSystem(), m.get_srcComponent(), m.type) for m in heartbeats}
+        assert ids == {(255, 190, mavlink.MAV_TYPE_GCS)}
+    finally:
+        await fake.close()
+        await connection.close()
+    with pytest.raises(ValueError, match="source ids"):
+        Identity(0, 191)

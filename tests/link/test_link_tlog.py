@@ -49,7 +49,7 @@ async def test_tlog_records_both_directions_readable_by_pymavlink(tmp_path: Path
     records = read_tlog(path)
     assert [(kind, source) for kind, source, _ in records] == [
         ("HEARTBEAT", 1),
-        ("COMMAND_LONG", 255),
+        ("COMMAND_LONG", 200),  # the companion identity (link.COMPANION)
         ("COMMAND_ACK", 1),
         ("HEARTBEAT", 1),
         ("HEARTBEAT", 1),
