@@ -71,7 +71,7 @@ async def lockstep_flight(mission: Mission, out_dir: Path, options: FlyOptions =
                           **faults: float) -> AsyncIterator[tuple[Companion, BundledVehicles]]:
     """A companion for ``mission`` on lockstep bundled SITL vehicles (``latency_s``, ``loss``)."""
     async with bundled_vehicles(mission, gains=options.gains, rate_hz=options.rate_hz, out_dir=out_dir,
-                                lockstep=True, **faults) as sitl:
+                                lockstep=True, identity=options.identity, **faults) as sitl:
         yield sitl.companion(mission, options), sitl
 
 
