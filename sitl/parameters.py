@@ -70,11 +70,15 @@ def decode_wire(spec: ParamSpec, wire_value: float, wire_type: int) -> float | N
 
 
 # The failsafe actions of COM_OBL_RC_ACT and NAV_DLL_ACT are mapped to modes in sitl.supervision.
+# Every PX4-named default is PX4's (commander_params.c, mc_pos_control's *.yaml, navigator's and
+# geofence's params, v1.15) but MPC_XY_VEL_MAX (5, PX4 12); the deviations (that one, MPC_THR_HOVER
+# and MPC_TILTMAX_AIR from the airframe, some ranges) are listed with their reasons in docs/sitl.md.
+# SIM_* are the SITL's own.
 QUAD_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("COM_DISARM_LAND", "float", 2.0, -1.0, 20.0, "s, auto-disarm this long after landing (<= 0: never)"),
     ParamSpec("COM_DISARM_PRFLT", "float", 10.0, -1.0, 60.0, "s, auto-disarm if not taking off (<= 0: never)"),
     ParamSpec("COM_DL_LOSS_T", "int", 10, 5, 300, "s, GCS heartbeat timeout of the data-link-loss failsafe"),
-    ParamSpec("COM_OBL_RC_ACT", "int", 5, 0, 7, "offboard-loss action: 0-2, 5 hold, 3 RTL, 4 land, 6-7 disarm"),
+    ParamSpec("COM_OBL_RC_ACT", "int", 0, 0, 7, "offboard loss: 0-2 hold (no RC), 3 RTL, 4 land, 5 hold, 6-7 disarm"),
     ParamSpec("COM_OF_LOSS_T", "float", 1.0, 0.0, 60.0, "s, setpoint timeout that ends OFFBOARD"),
     ParamSpec("GF_ACTION", "int", 2, 0, 5, "geofence action: 0 none, 1 warn, 2 hold, 3 RTL, 4 terminate, 5 land"),
     ParamSpec("GF_MAX_HOR_DIST", "float", 0.0, 0.0, 10000.0, "m, geofence: horizontal distance from home (0: off)"),
@@ -94,7 +98,7 @@ QUAD_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec("MPC_Z_VEL_MAX_UP", "float", 3.0, 0.5, 8.0, "m/s, climb speed limit of the position loop"),
     ParamSpec("MPC_Z_V_AUTO_UP", "float", 3.0, 0.5, 8.0, "m/s, climb speed of RTL"),
     ParamSpec("NAV_DLL_ACT", "int", 0, 0, 6, "data-link-loss action: 0 off, 1 hold, 2 RTL, 3 land, 5-6 disarm"),
-    ParamSpec("RTL_RETURN_ALT", "float", 30.0, 0.0, 150.0, "m, minimum altitude above home of RTL's return leg"),
+    ParamSpec("RTL_RETURN_ALT", "float", 60.0, 0.0, 150.0, "m, minimum altitude above home of RTL's return leg"),
     ParamSpec("SIM_DIST_ON", "int", 0, 0, 1, "1: the paper's acceleration disturbance on the plant"),
     ParamSpec("SIM_MASS", "float", 0.65, 0.1, 10.0, "kg, true mass of the plant (the loops keep the nominal)"),
     ParamSpec("SIM_UNCERT_ON", "int", 0, 0, 1, "1: the paper's parametric uncertainty on the plant"),

@@ -49,14 +49,20 @@ async def test_disarm_in_air_is_refused_unless_forced_and_arming_in_air_too(quad
     assert await quad.command(ARM, 1, FORCE) == ACCEPTED and fw.armed
 
 
-async def test_arming_is_refused_in_offboard_without_a_setpoint_stream(quad: Harness) -> None:
+async def test_arming_in_offboard_needs_the_offboard_signal(quad: Harness) -> None:
+    """OFFBOARD's mode requirement (PX4's offboard check) also gates arming in OFFBOARD."""
     fw = quad.vehicle.firmware
-    quad.client.set_param("COM_OF_LOSS_T", 30.0)  # stay in OFFBOARD after the stream stops
-    await quad.stream(lambda: quad.client.attitude_target((1, 0, 0, 0), 0.0), 1.2)
+    quad.client.position_target(POSITION_ONLY, pos=(0.0, 0.0, -2.0))
     assert await quad.command(SET_MODE, *px4_mode_params(6)) == ACCEPTED and fw.mode is Mode.OFFBOARD
-    await quad.advance(0.6)  # the stream has stopped: no offboard signal
-    assert await quad.command(ARM, 1) == REJECTED and not fw.armed
-    assert quad.client.last("STATUSTEXT").text == "Arming denied: no offboard signal"
+    fw.intake.estimates.local_position = False  # the position target's estimate is gone: no offboard signal
+    assert await quad.command(ARM, 1) == REJECTED and not fw.armed  # (handled before the failsafe's check)
+    texts = [m.text for m in quad.client.of_type("STATUSTEXT")]
+    assert texts == ["Arming denied: no offboard signal", "Failsafe: offboard signal lost, hold"]
+    assert fw.mode is Mode.AUTO_LOITER
+    fw.intake.estimates.local_position = True
+    quad.client.position_target(POSITION_ONLY, pos=(0.0, 0.0, -2.0))
+    assert await quad.command(SET_MODE, *px4_mode_params(6)) == ACCEPTED
+    assert await quad.command(ARM, 1) == ACCEPTED and fw.armed and fw.mode is Mode.OFFBOARD
 
 
 async def test_set_mode_accepts_what_px4_has_here_and_refuses_the_rest(quad: Harness) -> None:

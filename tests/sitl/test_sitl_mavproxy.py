@@ -50,4 +50,4 @@ async def test_mavproxy_connects_and_fetches_the_parameters(tmp_path: Path) -> N
     assert "Detected vehicle 1:1" in text and f"Received {len(QUAD_PARAMS)} parameters" in text
     saved = await asyncio.to_thread(_saved_parameters, tmp_path)
     assert float(saved["MIS_TAKEOFF_ALT"]) == 2.5
-    assert saved["MAV_SYS_ID"] == "1" and saved["COM_OBL_RC_ACT"] == "5"  # INT32 decoded bytewise, as PX4's
+    assert saved["MAV_SYS_ID"] == "1" and saved["COM_DL_LOSS_T"] == "10"  # INT32 decoded bytewise, as PX4's

@@ -93,7 +93,7 @@ async def test_mavsdk_discovers_reads_arms_takes_off_flies_offboard_and_the_vehi
             assert battery.voltage_v == pytest.approx(fw.battery.voltage_v, abs=0.05)
             assert battery.remaining_percent == pytest.approx(100.0, abs=1.0)
             assert await param.get_param_float("COM_OF_LOSS_T") == pytest.approx(1.0)
-            assert await param.get_param_int("COM_OBL_RC_ACT") == 5
+            assert await param.get_param_int("COM_OBL_RC_ACT") == 0  # PX4's default
             await param.set_param_int("COM_OBL_RC_ACT", 4)  # offboard loss: land
             assert fw.params["COM_OBL_RC_ACT"] == 4
 

@@ -57,7 +57,8 @@ async def test_param_request_list_sends_every_parameter_with_index_count_and_typ
 
 async def test_px4_defaults_and_int32_params_are_bytewise(quad: Harness) -> None:
     v = await values(quad)
-    assert v["COM_OF_LOSS_T"] == 1.0 and v["COM_OBL_RC_ACT"] == 5 and v["COM_DISARM_LAND"] == 2.0
+    assert v["COM_OF_LOSS_T"] == 1.0 and v["COM_OBL_RC_ACT"] == 0 and v["COM_DISARM_LAND"] == 2.0
+    assert v["RTL_RETURN_ALT"] == 60.0 and v["MPC_XY_VEL_MAX"] == 5.0 and v["COM_DISARM_PRFLT"] == 10.0
     assert v["MIS_TAKEOFF_ALT"] == 2.5 and v["MAV_SYS_ID"] == 1 and v["NAV_DLL_ACT"] == 0
     assert v["COM_DL_LOSS_T"] == 10 and v["MPC_THR_HOVER"] == 0.5
     assert v["MPC_TILTMAX_AIR"] == pytest.approx(45.0) and v["SIM_MASS"] == pytest.approx(0.65)
@@ -100,7 +101,7 @@ async def test_param_set_out_of_range_or_mistyped_keeps_the_old_value(quad: Harn
     assert await set_param(quad, "MIS_TAKEOFF_ALT", 500.0, REAL32) == 2.5
     assert "value refused" in quad.client.last("STATUSTEXT").text
     assert await set_param(quad, "NAV_DLL_ACT", as_wire_int(9), INT32) == 0
-    assert await set_param(quad, "COM_OBL_RC_ACT", 2.5, REAL32) == 5  # not an integer
+    assert await set_param(quad, "COM_OBL_RC_ACT", 2.5, REAL32) == 0  # not an integer: PX4's default stays
     assert await set_param(quad, "COM_OF_LOSS_T", as_wire_int(3), INT32) == 1.0  # INT32 for a float param
     assert await set_param(quad, "COM_OF_LOSS_T", float("nan"), REAL32) == 1.0
     quad.client.clear()
