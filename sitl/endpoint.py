@@ -3,8 +3,9 @@
 The socket is non-blocking and read only when the server drains it at a tick (or, in network
 lockstep, when it wakes up on readable data), so nothing reaches a vehicle between ticks.  Every
 datagram is parsed on its own (MAVLink over UDP never spans datagrams): bytes that are not a
-valid packet are counted and dropped.  Replies go to the address of the last datagram that
-carried a valid packet, before that to the default remote (PX4's 14540 + i convention).
+valid packet are counted and dropped.  Every datagram goes to every peer that has talked on the
+link (sent a valid packet; at most ``MAX_PEERS``, the longest silent one dropped first), before any
+did to the default remote (PX4's 14540 + i convention), so a second client on a link is answered too.
 With a signing key only validly signed packets are valid (the others are counted in
 ``stats.signing`` by reason); with an allow list only an allowed sender becomes the peer
 (``sitl.signing``, ``sitl.access``, docs/safety.md).
@@ -29,6 +30,7 @@ if TYPE_CHECKING:
 
 Address = tuple[str, int]
 MAX_DATAGRAM = 65535
+MAX_PEERS = 8  # peers answered at once on one link
 
 
 @dataclass
@@ -57,7 +59,7 @@ class UdpEndpoint:
                  seed: str) -> None:
         self._bind = bind
         self.default_remote = default_remote
-        self.peer: Address | None = None
+        self.peers: list[Address] = []  # every peer that talked, the one heard from last at the end
         self.stats = LinkStats()
         self._clock = clock
         self._seed = seed
@@ -94,9 +96,28 @@ class UdpEndpoint:
         return host, port
 
     @property
+    def peer(self) -> Address | None:
+        """The peer heard from last (None: none yet)."""
+        return self.peers[-1] if self.peers else None
+
+    @property
     def remote(self) -> Address | None:
-        """Where datagrams go: the last peer, else the default remote (None: nowhere yet)."""
+        """The last peer, else the default remote (None: nowhere yet)."""
         return self.peer if self.peer is not None else self.default_remote
+
+    @property
+    def remotes(self) -> list[Address]:
+        """Where datagrams go: every peer, else the default remote."""
+        if self.peers:
+            return self.peers
+        return [] if self.default_remote is None else [self.default_remote]
+
+    def _heard(self, peer: Address) -> None:
+        if peer in self.peers:
+            self.peers.remove(peer)
+        elif len(self.peers) >= MAX_PEERS:
+            del self.peers[0]
+        self.peers.append(peer)
 
     def set_faults(self, faults: LinkFaults) -> None:
         """Replace the fault configuration; datagrams already delayed are dropped with the old channels."""
@@ -162,7 +183,7 @@ class UdpEndpoint:
         access = self.access
         for datagram in out:
             if datagram.messages and (access is None or any(access.trusts(m) for m in datagram.messages)):
-                self.peer = datagram.peer
+                self._heard(datagram.peer)
         return out
 
     # --- sending ---------------------------------------------------------------------------------
@@ -180,15 +201,16 @@ class UdpEndpoint:
             self._sendto(data)
 
     def _sendto(self, data: bytes) -> None:
-        remote = self.remote
-        if self._sock is None or remote is None:
+        remotes = self.remotes
+        if self._sock is None or not remotes:
             self.stats.tx_unsent += 1
             return
-        try:
-            self._sock.sendto(data, remote)
-            self.stats.tx_datagrams += 1
-        except OSError:
-            self.stats.tx_errors += 1
+        for remote in remotes:
+            try:
+                self._sock.sendto(data, remote)
+                self.stats.tx_datagrams += 1
+            except OSError:
+                self.stats.tx_errors += 1
 
     @property
     def uplink_stats(self) -> ChannelStats:

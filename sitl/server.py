@@ -10,7 +10,9 @@
         await server.advance(1.0)             # deterministic: time moves only here
 
 Vehicle i is system i + 1, component 1, bound to ``local_base + i`` and sending to
-``remote_host:remote_base + i`` until a peer talks to it.  One tick (``tick_s``, 2 ms by default)
+``remote_host:remote_base + i`` until a peer talks to it (the API link); with ``Ports.gcs`` also
+bound to ``gcs_local_base + i`` and sending to ``remote_host:gcs_remote_port`` (PX4 SITL's GCS link,
+``sitl.gcs_link``).  One tick (``tick_s``, 2 ms by default)
 is: deliver the datagrams that have arrived (after uplink faults), run every firmware's
 ``update``, advance every model ``tick_s`` of physics at 1 kHz, run ``after_step`` (telemetry),
 release delayed downlink datagrams.  docs/sitl.md has the clock contract.
@@ -36,6 +38,7 @@ from .config import DisturbanceConfig, PlantConfig, VehicleSpec, parse_vehicle_s
 from .endpoint import Address, Datagram, UdpEndpoint
 from .faults import LinkFaults
 from .firmware import Firmware, Identity
+from .gcs_link import GCS_LOCAL_BASE, GCS_REMOTE_PORT, GcsLink
 from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable
 from .setpoints import SETPOINT_MESSAGES
 from .signing import VehicleSigning
@@ -53,12 +56,21 @@ class Ports:
     local_base: int = 14580  # vehicle i binds bind_host:local_base + i; 0: any free port
     remote_host: str = "127.0.0.1"
     bind_host: str = "0.0.0.0"
+    gcs: bool = False  # also PX4 SITL's GCS link (sitl.gcs_link)
+    gcs_local_base: int = GCS_LOCAL_BASE  # vehicle i's GCS link binds bind_host:gcs_local_base + i; 0: any free port
+    gcs_remote_port: int = GCS_REMOTE_PORT  # every GCS link sends to remote_host:gcs_remote_port; 0: to nobody
 
     def local(self, index: int) -> Address:
         return self.bind_host, self.local_base + index if self.local_base else 0
 
     def remote(self, index: int) -> Address | None:
         return (self.remote_host, self.remote_base + index) if self.remote_base else None
+
+    def gcs_local(self, index: int) -> Address:
+        return self.bind_host, self.gcs_local_base + index if self.gcs_local_base else 0
+
+    def gcs_remote(self) -> Address | None:
+        return (self.remote_host, self.gcs_remote_port) if self.gcs_remote_port else None
 
 
 @dataclass(frozen=True)
@@ -88,11 +100,17 @@ class ServerStats:
 class SimVehicle:
     """One emulated vehicle: its spec, firmware (MAVLink behaviour), model (true state) and port."""
 
-    def __init__(self, spec: VehicleSpec, identity: Identity, firmware: Firmware, endpoint: UdpEndpoint) -> None:
+    def __init__(self, spec: VehicleSpec, identity: Identity, firmware: Firmware, endpoint: UdpEndpoint,
+                 gcs: GcsLink | None = None) -> None:
         self.spec = spec
         self.identity = identity
         self.firmware = firmware
         self.endpoint = endpoint
+        self.gcs = gcs  # PX4 SITL's GCS link (None: API link only)
+
+    @property
+    def endpoints(self) -> list[UdpEndpoint]:
+        return [self.endpoint] if self.gcs is None else [self.endpoint, self.gcs.endpoint]
 
     @property
     def name(self) -> str:
@@ -166,13 +184,19 @@ class SitlServer:
                                f"{cfg.seed}:{index}")
         firmware = Firmware(identity, model, params, self.clock, endpoint, battery, cfg.origin, cfg.disturbance)
         firmware.access = Access(cfg.allow)
-        if cfg.allow:
-            endpoint.access = firmware.access
-        if cfg.signing_key is not None:
-            signing = VehicleSigning(cfg.signing_key, endpoint.stats.signing)
+        gcs = None
+        if cfg.ports.gcs:
+            gcs = GcsLink(UdpEndpoint(cfg.ports.gcs_local(index), cfg.ports.gcs_remote(), self.clock, LinkFaults(),
+                                      f"{cfg.seed}:{index}:gcs"), self.clock.tick_us)
+        signing = None if cfg.signing_key is None else VehicleSigning(cfg.signing_key, endpoint.stats.signing)
+        if signing is not None:
             signing.setup_encoder(firmware.mav)
-            endpoint.signing = firmware.signing = signing
-        return SimVehicle(spec, identity, firmware, endpoint)
+            firmware.signing = signing
+        for link in [endpoint] if gcs is None else [endpoint, gcs.endpoint]:  # one key, one allow list
+            link.signing = signing
+            if cfg.allow:
+                link.access = firmware.access
+        return SimVehicle(spec, identity, firmware, endpoint, gcs)
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -181,8 +205,9 @@ class SitlServer:
         opened: list[UdpEndpoint] = []
         try:
             for v in self.vehicles:
-                v.endpoint.open()
-                opened.append(v.endpoint)
+                for endpoint in v.endpoints:
+                    endpoint.open()
+                    opened.append(endpoint)
         except OSError:
             for endpoint in opened:
                 endpoint.close()
@@ -191,6 +216,8 @@ class SitlServer:
             v.model.advance(0)  # compile (or load from numba's cache) the kernels before time runs
             v.firmware.emit_telemetry(v.firmware.streams.due(self.clock.now_us))
             v.endpoint.flush()
+            if v.gcs is not None:
+                v.gcs.emit(v.firmware)
         mode = self.config.clock
         if isinstance(mode, RealTime):
             self._task = asyncio.create_task(self._run_real_time(mode), name="sitl-real-time")
@@ -214,7 +241,8 @@ class SitlServer:
             loop.remove_reader(fd)
         self._readers.clear()
         for v in self.vehicles:
-            v.endpoint.close()
+            for endpoint in v.endpoints:
+                endpoint.close()
 
     async def __aenter__(self) -> SitlServer:
         await self.start()
@@ -263,7 +291,13 @@ class SitlServer:
             VehicleSigning.refresh(v.firmware.mav)  # signing timestamps keep up with the wall clock
             for datagram in v.endpoint.deliver():
                 v.firmware.handle(datagram)
-            v.firmware.update()
+            if v.gcs is None:
+                v.firmware.update()
+            else:
+                v.gcs.handle(v.firmware)
+                with v.gcs.both_links(v.firmware):  # failsafe STATUSTEXTs on both links
+                    v.firmware.update()
+                v.gcs.endpoint.flush()
             v.endpoint.flush()
         for v in self.vehicles:
             v.model.advance(self._steps_per_tick)
@@ -271,10 +305,14 @@ class SitlServer:
         for v in self.vehicles:
             v.firmware.after_step()
             v.endpoint.flush()
+            if v.gcs is not None:
+                v.gcs.emit(v.firmware)
 
     def _receive_and_tick(self) -> None:
         for v in self.vehicles:
             v.endpoint.accept(v.endpoint.drain())
+            if v.gcs is not None:
+                v.gcs.receive()
         self._tick()
 
     async def step(self, ticks: int = 1) -> None:
@@ -320,6 +358,8 @@ class SitlServer:
         while True:
             for v, queue in zip(self.vehicles, pending, strict=True):
                 queue.extend(v.endpoint.drain())
+                if v.gcs is not None:  # the GCS link does not pace the frames: taken in as it comes
+                    v.gcs.receive()
             if all(_has_setpoint(queue, v.firmware.access) for v, queue in zip(self.vehicles, pending, strict=True)):
                 for i, (v, queue) in enumerate(zip(self.vehicles, pending, strict=True)):
                     v.endpoint.accept(_take_through_setpoint(queue, v.firmware.access))
