@@ -51,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="vehicle i sends to HOST:BASE_PORT+i until a peer talks (default 14540; 0: to nobody)")
     parser.add_argument("--local-base-port", type=int, default=14580,
                         help="vehicle i listens on LOCAL_BASE_PORT+i (default 14580)")
+    parser.add_argument("--gcs-link", action="store_true",
+                        help="also PX4 SITL's GCS link: vehicle i listens on GCS_BASE_PORT+i, sends to HOST:14550")
+    parser.add_argument("--gcs-base-port", type=int, default=18570, help="with --gcs-link (default 18570; 0: any)")
     parser.add_argument("--host", default="127.0.0.1", help="default remote host (default 127.0.0.1)")
     parser.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     parser.add_argument("--loss", type=float, default=0.0, help="datagram loss probability, each direction")
@@ -138,8 +141,9 @@ def build_server(args: argparse.Namespace, resolve_mission: MissionResolver | No
     _check_port("--base-port", args.base_port, len(specs), allow_zero=True)
     _check_port("--local-base-port", args.local_base_port, len(specs), allow_zero=True)
     seed = args.seed if args.seed is not None else config.seed
+    _check_port("--gcs-base-port", args.gcs_base_port, len(specs), allow_zero=True)
     ports = Ports(remote_base=args.base_port, local_base=args.local_base_port, remote_host=args.host,
-                  bind_host=args.bind)
+                  bind_host=args.bind, gcs=args.gcs_link, gcs_local_base=args.gcs_base_port)
     return SitlServer(specs, replace(config, clock=_clock(args), ports=ports, faults=_faults(args), seed=seed,
                                      signing_key=signing_key(args.signing_key), allow=_allow(args.allow)))
 

@@ -128,3 +128,19 @@ async def test_a_failsafe_is_reported_on_both_links() -> None:
             assert any("offboard signal lost" in m.text for m in c.of_type("STATUSTEXT"))
     finally:
         await close(h, [gcs])
+
+
+async def test_formation_sitl_gcs_link_option() -> None:
+    import argparse
+
+    from sitl import cli
+
+    parser = argparse.ArgumentParser()
+    cli.add_arguments(parser)
+    args = parser.parse_args(["--vehicle", "quad:a", "--vehicle", "quad:b", "--gcs-link", "--gcs-base-port", "0",
+                              "--local-base-port", "0", "--base-port", "0"])
+    server = cli.build_server(args)
+    assert server.config.ports.gcs and server.config.ports.gcs_remote() == ("127.0.0.1", 14550)
+    assert all(v.gcs is not None for v in server.vehicles)
+    plain = cli.build_server(parser.parse_args(["--vehicle", "quad:a"]))
+    assert plain.vehicles[0].gcs is None  # opt-in: the fixed ports 18570+i stay free otherwise
