@@ -17,13 +17,16 @@ from link import COMPANION, QGC, Identity, mavlink
 pytestmark = pytest.mark.timeout(180)
 
 
-@pytest.mark.parametrize(("text", "expected"), [
-    ("200", COMPANION),
-    ("42", Identity(42, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
-    ("42:195", Identity(42, 195, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
-    ("255:190:gcs", QGC),
-    (" 7:191:onboard ", Identity(7, 191, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
-])
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("200", COMPANION),
+        ("42", Identity(42, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
+        ("42:195", Identity(42, 195, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
+        ("255:190:gcs", QGC),
+        (" 7:191:onboard ", Identity(7, 191, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
+    ],
+)
 def test_identities_parse(text: str, expected: Identity) -> None:
     assert parse_identity(text) == expected
 
@@ -35,23 +38,38 @@ def test_bad_identities_are_refused(text: str) -> None:
 
 
 def test_a_bad_identity_is_one_line_and_exit_2(tmp_path, capsys) -> None:
-    status = main(["fly", str(short_paper_mission(tmp_path)), "--lockstep", "--identity", "300",
-                   "--out", str(tmp_path / "out")])
+    status = main(
+        ["fly", str(short_paper_mission(tmp_path)), "--lockstep", "--identity", "300", "--out", str(tmp_path / "out")]
+    )
     assert status == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--identity" in err and "300" in err
 
 
-@pytest.mark.parametrize(("flags", "ids"), [
-    ([], (200, 191, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
-    (["--identity", "77:195"], (77, 195, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
-])
+@pytest.mark.parametrize(
+    ("flags", "ids"),
+    [
+        ([], (200, 191, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
+        (["--identity", "77:195"], (77, 195, mavlink.MAV_TYPE_ONBOARD_CONTROLLER)),
+    ],
+)
 def test_the_companion_flies_as_its_identity_and_the_bundled_sitl_obeys_it(tmp_path, flags, ids) -> None:
     out = tmp_path / "out"
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        status = main(["fly", str(short_paper_mission(tmp_path)), "--gains", "tuned", "--lockstep", "--no-plots",
-                       "--out", str(out), *flags])
+        status = main(
+            [
+                "fly",
+                str(short_paper_mission(tmp_path)),
+                "--gains",
+                "tuned",
+                "--lockstep",
+                "--no-plots",
+                "--out",
+                str(out),
+                *flags,
+            ]
+        )
     assert status == 0, printed.getvalue()
     assert json.loads((out / "metrics.json").read_text())["outcome"] == "completed"
     messages = read_tlog(out / "leader.tlog")

@@ -28,8 +28,15 @@ def counts(client: Client) -> Counter[str]:
 async def two_link_harness(count: int = 1) -> tuple[Harness, list[Client]]:
     """Vehicles with both links; the API clients are the harness's, one GCS client per vehicle talks first."""
     base = free_port_block(2 * count)
-    ports = Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK, gcs=True,
-                  gcs_local_base=0, gcs_remote_port=0)
+    ports = Ports(
+        remote_base=base,
+        local_base=0,
+        remote_host=LOOPBACK,
+        bind_host=LOOPBACK,
+        gcs=True,
+        gcs_local_base=0,
+        gcs_remote_port=0,
+    )
     specs = [parse_vehicle_spec(f"quad:q{i}") for i in range(count)]
     server = SitlServer(specs, replace(SitlConfig(), clock=Lockstep(), ports=ports))
     await server.start()
@@ -137,8 +144,21 @@ async def test_formation_sitl_gcs_link_option() -> None:
 
     parser = argparse.ArgumentParser()
     cli.add_arguments(parser)
-    args = parser.parse_args(["--vehicle", "quad:a", "--vehicle", "quad:b", "--gcs-link", "--gcs-base-port", "0",
-                              "--local-base-port", "0", "--base-port", "0"])
+    args = parser.parse_args(
+        [
+            "--vehicle",
+            "quad:a",
+            "--vehicle",
+            "quad:b",
+            "--gcs-link",
+            "--gcs-base-port",
+            "0",
+            "--local-base-port",
+            "0",
+            "--base-port",
+            "0",
+        ]
+    )
     server = cli.build_server(args)
     assert server.config.ports.gcs and server.config.ports.gcs_remote() == ("127.0.0.1", 14550)
     assert all(v.gcs is not None for v in server.vehicles)
