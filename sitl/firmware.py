@@ -35,6 +35,8 @@ from .commands import CAPABILITIES, FORCE_MAGIC, Command, CommandHandler, Comman
 from .config import DisturbanceConfig
 from .endpoint import Datagram, UdpEndpoint
 from .intake import OFFBOARD_STREAM_MAX_GAP_S, OFFBOARD_STREAM_MIN_S, SetpointIntake
+from .mission_protocol import MissionProtocol
+from .mission_runner import MissionRunner
 from .modes import UNAVAILABLE_MODES, Mode
 from .navigator import Navigator, Phase, Speeds
 from .param_protocol import ParamProtocol
@@ -109,6 +111,8 @@ class Firmware:
         self.commands = Commands(self)
         self._commands = self.commands.table  # MAV_CMD -> handler (the same dict: wrapping an entry takes effect)
         params_protocol = ParamProtocol(self)
+        self.mission = MissionProtocol(self)  # mission, fence and rally plans (sitl.mission_protocol)
+        self.mission_runner = MissionRunner(self)  # AUTO.MISSION (sitl.mission_runner)
         self._handlers: dict[str, Callable[[Any], None]] = {
             "HEARTBEAT": self.supervisor.on_heartbeat,
             "COMMAND_LONG": self.commands.on_command_long,
@@ -121,6 +125,7 @@ class Firmware:
             "TIMESYNC": self._on_timesync,
             "PING": self._on_ping,
             "SETUP_SIGNING": lambda msg: on_setup_signing(self, msg),
+            **self.mission.handlers(),
         }
         self.apply_params()
 
@@ -243,6 +248,8 @@ class Firmware:
         self.battery.update(dt, self.model.load_fraction, powered=self.armed)
         if self.mode is Mode.AUTO_TAKEOFF and self.navigator.phase is Phase.HOLD:
             self.mode = Mode.AUTO_LOITER  # the navigator holds at the takeoff altitude
+        self.mission_runner.step()
+        self.mission.tick()
         self.emit_telemetry(self.streams.due(self.clock.now_us))
 
     # --- model control ---------------------------------------------------------------------------
@@ -319,13 +326,19 @@ class Firmware:
         elif mode is Mode.AUTO_LAND:
             nav.land(pos, yaw)
         elif mode is Mode.AUTO_RTL:
-            nav.return_to_launch(pos, yaw, self.home, self.home[2] - self.params["RTL_RETURN_ALT"])
+            destination = self.mission_runner.rtl_destination()  # home or the nearest rally point
+            nav.return_to_launch(pos, yaw, destination, self.home[2] - self.params["RTL_RETURN_ALT"])
         elif mode is Mode.AUTO_LOITER:
             nav.hold(pos, yaw)
+        elif mode is Mode.AUTO_MISSION:
+            self.mission_runner.begin()
 
     def request_mode(self, mode: Mode, takeoff_altitude: float | None = None) -> int:
         """Switch to ``mode`` if PX4 would; the MAV_RESULT of the request."""
-        if mode in UNAVAILABLE_MODES:
+        refusal = self.mission_runner.refusal() if mode is Mode.AUTO_MISSION else None
+        if refusal is not None:
+            return refusal
+        if mode in UNAVAILABLE_MODES and mode is not Mode.AUTO_MISSION:
             self.say(mavlink.MAV_SEVERITY_CRITICAL, f"Switching to {mode.label} is currently not available")
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         if mode in (Mode.AUTO_TAKEOFF, Mode.AUTO_LAND, Mode.AUTO_RTL):

@@ -6,6 +6,10 @@ Checked once per tick (``Supervisor.check``) while a quadrotor is armed and in t
   *predicted* at its stopping point (PX4's GF_PREDICT: the current velocity braked at
   ``BRAKE_ACCEL``), GF_ACTION is taken once per breach (PX4's default 2, hold).  The breach ends
   when the vehicle is back inside.
+- **Fence plan** (uploaded with the mission protocol, mission type FENCE): inclusion and
+  exclusion polygons (NAV_FENCE_POLYGON_VERTEX_*, param1 vertices in a row) and circles
+  (NAV_FENCE_CIRCLE_*, param1 radius).  The predicted stopping point breaches when it is outside
+  every inclusion zone (if there is one) or inside an exclusion zone; GF_ACTION as above.
 - **Hard bounds** (always, whatever the parameters): with the predicted stopping point above
   ``HARD_CEILING_M`` over home or farther than ``HARD_RADIUS_M`` from it, OFFBOARD is ended with
   a hold, on every tick the vehicle is outside, so an offboard stream cannot fly it away unnoticed.
@@ -18,6 +22,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from .fence_zones import FenceZones
 from .modes import Mode
 
 if TYPE_CHECKING:
@@ -44,6 +49,7 @@ class Geofence:
         self.breached = False
         self.breaches = 0  # fence breaches acted on
         self.hard_stops = 0  # ticks a hard bound ended OFFBOARD
+        self.zones = FenceZones(firmware)  # the uploaded fence plan
 
     def check(self) -> None:
         fw = self._fw
@@ -64,6 +70,7 @@ class Geofence:
             fw.enter_mode(Mode.AUTO_LOITER)
         max_h, max_v = fw.params["GF_MAX_HOR_DIST"], fw.params["GF_MAX_VER_DIST"]
         outside = (max_h > 0.0 and horizontal_stop > max_h) or (max_v > 0.0 and up_stop > max_v)
+        outside = outside or self.zones.breached((k.position[0], k.position[1]), (px, py))
         if outside and not self.breached:
             self._act(int(fw.params["GF_ACTION"]))
         self.breached = outside

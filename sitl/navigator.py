@@ -7,7 +7,10 @@ RAMP_ACCEL (a trapezoidal profile), and feeds the ramp's velocity forward:
 - TAKEOFF: straight up from where it started to the takeoff altitude, then HOLD there;
 - HOLD (AUTO.LOITER): the point where the mode was entered;
 - LAND: horizontal hold, descent at MPC_LAND_SPEED as a velocity target until touchdown;
-- RTL: climb to the return altitude (if lower), fly to home at that altitude, then LAND there.
+- RTL: climb to the return altitude (if lower), fly to home at that altitude, then LAND there;
+- GOTO (an AUTO.MISSION leg, ``sitl.mission_runner``): straight to a target point at the cruise
+  speed (``cruise_override``, DO_CHANGE_SPEED, replaces MPC_XY_CRUISE on GOTO legs), then it
+  holds there.
 
 World NED throughout; a NaN component of the reference leaves that axis to its velocity target.
 """
@@ -47,6 +50,7 @@ class Phase(Enum):
     LAND = "land"
     RTL_CLIMB = "rtl-climb"
     RTL_RETURN = "rtl-return"
+    GOTO = "goto"
 
 
 class Navigator:
@@ -60,6 +64,7 @@ class Navigator:
         self._home: Vector3 = (0.0, 0.0, 0.0)
         self._ramp_done = True
         self._speed = (0.0, 0.0)  # of the ramp: horizontal, vertical
+        self.cruise_override: float | None = None  # m/s, DO_CHANGE_SPEED of a mission (None: MPC_XY_CRUISE)
 
     def _start(self, phase: Phase, ref: Vector3, target: Vector3) -> None:
         self.phase = phase
@@ -85,6 +90,14 @@ class Navigator:
         self._home = home
         self._start(Phase.RTL_CLIMB, position, (position[0], position[1], min(position[2], return_down)))
 
+    def goto(self, position: Vector3, yaw: float, target: Vector3) -> None:
+        self._yaw = yaw
+        self._start(Phase.GOTO, position, target)
+
+    @property
+    def target(self) -> Vector3:
+        return self._target
+
     @property
     def landing(self) -> bool:
         return self.phase is Phase.LAND
@@ -107,7 +120,8 @@ class Navigator:
         elif self.phase is Phase.RTL_RETURN and self.reached(position):
             self._start(Phase.LAND, self._reference(), (self._home[0], self._home[1], self._target[2]))
             return self.step(dt, position, speeds)
-        horizontal = speeds.cruise
+        override = self.cruise_override if self.phase is Phase.GOTO else None
+        horizontal = speeds.cruise if override is None else override
         vertical = speeds.takeoff if self.phase is Phase.TAKEOFF else speeds.climb
         velocity = self._advance_ramp(dt, horizontal, vertical)
         return Reference((self._ref[0], self._ref[1], self._ref[2]), velocity, self._yaw)
