@@ -11,7 +11,7 @@ AUTO.MISSION; when it is done, MISSION_ITEM_REACHED is sent and the next item be
 - NAV_LOITER_TIME: fly to it, hold param1 seconds; NAV_LOITER_UNLIM: fly to it, hold for ever;
 - NAV_DELAY: hold where it is for param1 seconds;
 - DO_CHANGE_SPEED: param2 (m/s, > 0) becomes the horizontal speed of the following legs;
-- NAV_LAND: fly to it at the current altitude (if it has a position), land; done on touchdown;
+- NAV_LAND: fly to it at the current altitude (if it has a position), stop over it, land; done on touchdown;
 - NAV_RETURN_TO_LAUNCH: RTL (to the nearest of home and the rally points); done on touchdown.
 
 A mission started on the ground whose first item is not a takeoff climbs to that item's
@@ -67,7 +67,7 @@ class MissionRunner:
         if not fw.is_quad:
             return mavlink.MAV_RESULT_UNSUPPORTED
         if not self._items:
-            fw.say(mavlink.MAV_SEVERITY_CRITICAL, "Switching to Mission is currently not available: no mission")
+            fw.say(mavlink.MAV_SEVERITY_CRITICAL, "Mission rejected: no mission")
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         return None
 
@@ -209,16 +209,17 @@ class MissionRunner:
                 return True
             self._start_leg(item)  # the inserted takeoff is done: now the item itself
             return False
-        if self.stage in ("goto", "goto-land"):
+        if self.stage == "goto-land":
+            if nav.reached(pos):  # over the landing point, at rest: descend (no horizontal step)
+                nav.land(pos, fw.model.yaw)
+                self.stage = "land"
+            return False
+        if self.stage == "goto":
             target = nav.target
             radius = item.params[1] if item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.params[1] > 0 else None
             inside = (math.hypot(pos[0] - target[0], pos[1] - target[1]) <= (radius or DEFAULT_ACCEPTANCE_M)
                       and abs(pos[2] - target[2]) <= ALTITUDE_ACCEPTANCE_M)
             if not inside:
-                return False
-            if self.stage == "goto-land":
-                nav.land(pos, fw.model.yaw)
-                self.stage = "land"
                 return False
             if cmd == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
                 self.stage = "loiter"
