@@ -156,11 +156,13 @@ class MissionRunner:
         items = self._items
         if not 0 <= seq < len(items):
             return
+        # a leg after a leg starts from the navigator's reference (continuous); else from where the vehicle is
+        pos = nav.reference if self._airborne_leg() else fw.model.position_ned
         self.started = True
         fw.mission.current_seq = seq
         fw.mission.send_current()
         item = items[seq]
-        pos, yaw = fw.model.position_ned, fw.model.yaw
+        yaw = fw.model.yaw
         nav.cruise_override = self.speed
         cmd = item.command
         self._hold_s = 0.0
@@ -190,6 +192,10 @@ class MissionRunner:
             nav.goto(pos, self._yaw(item, yaw), self.target_of(item))
             self.stage = "goto"
 
+    def _airborne_leg(self) -> bool:
+        fw = self._fw
+        return not fw.landed and fw.navigator.phase in (Phase.GOTO, Phase.HOLD) and self.started
+
     def _yaw(self, item: MissionItem, yaw: float) -> float:
         wanted = item.params[3]
         return math.radians(wanted) if math.isfinite(wanted) and item.command == mavlink.MAV_CMD_NAV_WAYPOINT else yaw
@@ -210,7 +216,7 @@ class MissionRunner:
             self._start_leg(item)  # the inserted takeoff is done: now the item itself
             return False
         if self.stage == "goto-land":
-            if nav.reached(pos):  # over the landing point, at rest: descend (no horizontal step)
+            if nav.reached(pos):  # the reference stopped over the point and the vehicle is there: descend
                 nav.land(pos, fw.model.yaw)
                 self.stage = "land"
             return False
@@ -236,7 +242,7 @@ class MissionRunner:
 
     def _start_leg(self, item: MissionItem) -> None:
         fw = self._fw
-        fw.navigator.goto(fw.model.position_ned, self._yaw(item, fw.model.yaw), self.target_of(item))
+        fw.navigator.goto(fw.navigator.reference, self._yaw(item, fw.model.yaw), self.target_of(item))
         self.stage = "goto"
 
     def _advance(self) -> None:

@@ -95,6 +95,11 @@ class Navigator:
         self._start(Phase.GOTO, position, target)
 
     @property
+    def reference(self) -> Vector3:
+        """Where the reference point is now (a new leg starts here: no jump of the reference)."""
+        return self._reference()
+
+    @property
     def target(self) -> Vector3:
         return self._target
 
