@@ -1,0 +1,111 @@
+"""MAVProxy (PyPI) drives a mission through its console: ``wp load`` of a WPL 110 file, ``wp list``, fly it (MISSION_START).
+
+MAVProxy runs as a subprocess with its console on a pipe (commands written to stdin once it has
+detected the vehicle, as a user would type them); the WPL file is written with pymavlink's mavwp.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import shutil
+import sys
+from pathlib import Path
+
+import pytest
+from pymavlink import mavwp
+from pymavlink.dialects.v20 import common as mavlink
+from sitl_harness import LOOPBACK, free_port_block, wait_until
+
+from sitl.clock import RealTime
+from sitl.modes import Mode
+from sitl.server import Ports, SitlConfig, SitlServer, parse_vehicle_spec
+
+MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
+
+LAT, LON = 47.397742, 8.545594  # the SITL's default origin
+
+
+def write_plan(path: Path) -> list[tuple[int, float, float, float]]:
+    """A WPL 110 file: takeoff to 3 m, a waypoint 4.5 m north, land there; (command, lat, lon, alt) per item."""
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    plan = [(mavlink.MAV_CMD_NAV_TAKEOFF, LAT, LON, 3.0), (mavlink.MAV_CMD_NAV_WAYPOINT, LAT + 4e-5, LON, 3.0),
+            (mavlink.MAV_CMD_NAV_LAND, LAT + 4e-5, LON, 0.0)]
+    loader = mavwp.MAVWPLoader(target_system=1, target_component=1)
+    for seq, (cmd, lat, lon, alt) in enumerate(plan):
+        loader.add(mavlink.MAVLink_mission_item_message(1, 1, seq, rel, cmd, 0, 1, 0, 0, 0, 0, lat, lon, alt))
+    loader.save(str(path))
+    return plan
+
+
+class Console:
+    """MAVProxy's console on pipes: ``expect`` a line, ``type`` a command."""
+
+    def __init__(self, proc: asyncio.subprocess.Process) -> None:
+        self.proc = proc
+        self.lines: list[str] = []
+
+    async def expect(self, text: str, timeout: float = 20.0) -> str:
+        assert self.proc.stdout is not None
+        async with asyncio.timeout(timeout):
+            while True:
+                line = (await self.proc.stdout.readline()).decode()
+                assert line, "MAVProxy exited:\n" + "".join(self.lines)
+                print("MAVProxy:", line.rstrip())  # shown by pytest when the test fails
+                self.lines.append(line)
+                if text in line:
+                    return line
+
+    async def type(self, command: str) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(f"{command}\n".encode())
+        await self.proc.stdin.drain()
+
+
+async def stop(proc: asyncio.subprocess.Process) -> None:
+    """End MAVProxy: SIGTERM, then SIGKILL if its console thread keeps it alive."""
+    proc.terminate()
+    try:
+        async with asyncio.timeout(5):
+            await proc.wait()
+    except TimeoutError:
+        proc.kill()
+        await proc.wait()
+
+
+@pytest.mark.asyncio
+@pytest.mark.timeout(90)
+@pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py is not installed (pip install MAVProxy)")
+async def test_mavproxy_loads_lists_and_flies_a_wpl_mission(tmp_path: Path) -> None:
+    plan = write_plan(tmp_path / "plan.txt")
+    port = free_port_block(1)
+    config = SitlConfig(clock=RealTime(), ports=Ports(remote_base=port, local_base=0, bind_host=LOOPBACK))
+    async with SitlServer([parse_vehicle_spec("quad:a")], config) as server:
+        fw = server.vehicles[0].firmware
+        proc = await asyncio.create_subprocess_exec(
+            sys.executable, MAVPROXY, f"--master=udpin:{LOOPBACK}:{port}", f"--state-basedir={tmp_path}",
+            "--aircraft=sitl", "--default-modules=wp,arm,cmdlong", stdin=asyncio.subprocess.PIPE,
+            stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+        console = Console(proc)
+        try:
+            await console.expect("Detected vehicle 1:1")
+            await console.type(f"wp load {tmp_path / 'plan.txt'}")
+            await console.expect(f"Sent all {len(plan)} waypoints")
+            assert "ACCEPTED" in await console.expect("Got MISSION_ACK")
+            stored = fw.mission.plans[mavlink.MAV_MISSION_TYPE_MISSION]
+            assert [(i.command, round(i.x * 1e-7, 7), round(i.y * 1e-7, 7), i.z) for i in stored] == plan
+            await console.type("wp list")
+            saved = await console.expect(f"Saved {len(plan)} waypoints to ")
+            listed = mavwp.MAVWPLoader()
+            listed.load(saved.split(" to ", 1)[1].strip())
+            assert [(w.command, round(w.x, 7), round(w.y, 7), w.z) for w in (listed.wp(i) for i in range(3))] == plan
+            await console.type("arm throttle")
+            await wait_until(lambda: fw.armed, 10.0, "armed by MAVProxy")
+            # MAVProxy's "mode MISSION" hands pymavlink's PX4 mode tuple to set_mode (it cannot send it), so the
+            # mission start command, as a user types it
+            await console.type("long MISSION_START 0 0")
+            await wait_until(lambda: fw.mode is Mode.AUTO_MISSION, 10.0, "AUTO.MISSION by MAVProxy")
+            await wait_until(lambda: fw.mission_runner.finished and fw.landed, 40.0, "the mission flown and landed")
+            north = server.vehicles[0].model.position_ned[0]
+            assert 2.0 < north < 7.0  # landed near the last item (4.5 m north)
+        finally:
+            await stop(proc)
