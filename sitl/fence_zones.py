@@ -63,7 +63,7 @@ def build_zones(items: list[MissionItem], lat0: float, lon0: float, alt0: float)
         cmd = item.command
         if cmd in POLYGON_COMMANDS:
             count = max(round(item.params[0]), 1)
-            vertices = tuple(ne(v) for v in items[i:i + count] if v.command == cmd)
+            vertices = tuple(ne(v) for v in items[i : i + count] if v.command == cmd)
             zones.append(Zone(cmd == mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, polygon=vertices))
             i += count
             continue

@@ -28,8 +28,11 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 # PX4's storage sizes (dataman): mission items, fence points, safe points.
-MAX_COUNT = {mavlink.MAV_MISSION_TYPE_MISSION: 500, mavlink.MAV_MISSION_TYPE_FENCE: 64,
-             mavlink.MAV_MISSION_TYPE_RALLY: 8}
+MAX_COUNT = {
+    mavlink.MAV_MISSION_TYPE_MISSION: 500,
+    mavlink.MAV_MISSION_TYPE_FENCE: 64,
+    mavlink.MAV_MISSION_TYPE_RALLY: 8,
+}
 
 GLOBAL_FRAMES = {
     mavlink.MAV_FRAME_GLOBAL: mavlink.MAV_FRAME_GLOBAL_INT,
@@ -37,19 +40,31 @@ GLOBAL_FRAMES = {
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
     mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
 }
-_FLOAT_FRAME = {mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
-                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT}
+_FLOAT_FRAME = {
+    mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+}
 
-POLYGON_COMMANDS = {mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION}
+POLYGON_COMMANDS = {
+    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+}
 CIRCLE_COMMANDS = {mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION}
 FENCE_COMMANDS = POLYGON_COMMANDS | CIRCLE_COMMANDS | {mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT}
 RALLY_COMMANDS = {mavlink.MAV_CMD_NAV_RALLY_POINT}
 
-MISSION_GLOBAL_COMMANDS = {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
-                           mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_TAKEOFF}
-MISSION_FRAME_COMMANDS = {mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-                          mavlink.MAV_CMD_NAV_DELAY}
+MISSION_GLOBAL_COMMANDS = {
+    mavlink.MAV_CMD_NAV_WAYPOINT,
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+    mavlink.MAV_CMD_NAV_LOITER_TIME,
+    mavlink.MAV_CMD_NAV_LAND,
+    mavlink.MAV_CMD_NAV_TAKEOFF,
+}
+MISSION_FRAME_COMMANDS = {
+    mavlink.MAV_CMD_DO_CHANGE_SPEED,
+    mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    mavlink.MAV_CMD_NAV_DELAY,
+}
 
 
 @dataclass(frozen=True)
@@ -74,18 +89,48 @@ class MissionItem:
     def lat_lon(self) -> tuple[float, float]:
         return self.x * 1e-7, self.y * 1e-7
 
-    def message(self, to: tuple[int, int], seq: int, current: int, mission_type: int,
-                int_mode: bool) -> mavlink.MAVLink_message:
+    def message(
+        self, to: tuple[int, int], seq: int, current: int, mission_type: int, int_mode: bool
+    ) -> mavlink.MAVLink_message:
         """MISSION_ITEM_INT (or, in the legacy float mode, MISSION_ITEM) of this item."""
         p1, p2, p3, p4 = self.params
         if int_mode:
-            return mavlink.MAVLink_mission_item_int_message(to[0], to[1], seq, self.frame, self.command, current,
-                                                            self.autocontinue, p1, p2, p3, p4, self.x, self.y, self.z,
-                                                            mission_type)
+            return mavlink.MAVLink_mission_item_int_message(
+                to[0],
+                to[1],
+                seq,
+                self.frame,
+                self.command,
+                current,
+                self.autocontinue,
+                p1,
+                p2,
+                p3,
+                p4,
+                self.x,
+                self.y,
+                self.z,
+                mission_type,
+            )
         frame = _FLOAT_FRAME.get(self.frame, self.frame)
         x, y = (self.x * 1e-7, self.y * 1e-7) if self.is_global else (float(self.x), float(self.y))
-        return mavlink.MAVLink_mission_item_message(to[0], to[1], seq, frame, self.command, current, self.autocontinue,
-                                                    p1, p2, p3, p4, x, y, self.z, mission_type)
+        return mavlink.MAVLink_mission_item_message(
+            to[0],
+            to[1],
+            seq,
+            frame,
+            self.command,
+            current,
+            self.autocontinue,
+            p1,
+            p2,
+            p3,
+            p4,
+            x,
+            y,
+            self.z,
+            mission_type,
+        )
 
 
 def item_from_message(msg: Any, int_mode: bool) -> MissionItem:

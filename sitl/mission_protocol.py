@@ -85,8 +85,11 @@ class MissionProtocol:
 
     def send_current(self) -> None:
         total = len(self.plans[MISSION])
-        self._fw.send(mavlink.MAVLink_mission_current_message(
-            self.current_seq, total if total > 0 else 0xFFFF, self._fw.mission_runner.mission_state(), 0))
+        self._fw.send(
+            mavlink.MAVLink_mission_current_message(
+                self.current_seq, total if total > 0 else 0xFFFF, self._fw.mission_runner.mission_state(), 0
+            )
+        )
 
     def send_reached(self, seq: int) -> None:
         self._last_reached, self._reached_repeats = seq, 0
@@ -98,7 +101,10 @@ class MissionProtocol:
         """PX4's CHECK_SYSID_COMPID_MISSION: our system, and our component, the mission planner's or all."""
         ident = self._fw.identity
         ok = msg.target_system == ident.sysid and msg.target_component in (
-            ident.compid, mavlink.MAV_COMP_ID_MISSIONPLANNER, mavlink.MAV_COMP_ID_ALL)
+            ident.compid,
+            mavlink.MAV_COMP_ID_MISSIONPLANNER,
+            mavlink.MAV_COMP_ID_ALL,
+        )
         if not ok:
             self._fw.stats.foreign += 1
         return ok
@@ -336,8 +342,14 @@ class MissionProtocol:
     def handlers(self) -> dict[str, Any]:
         """Message type -> handler, for the firmware's dispatch table."""
         return {
-            "MISSION_COUNT": self.on_count, "MISSION_ITEM_INT": self.on_item_int, "MISSION_ITEM": self.on_item,
-            "MISSION_REQUEST_LIST": self.on_request_list, "MISSION_REQUEST_INT": self.on_request_int,
-            "MISSION_REQUEST": self.on_request, "MISSION_ACK": self.on_ack, "MISSION_CLEAR_ALL": self.on_clear_all,
-            "MISSION_SET_CURRENT": self.on_set_current, "MISSION_WRITE_PARTIAL_LIST": self.on_write_partial_list,
+            "MISSION_COUNT": self.on_count,
+            "MISSION_ITEM_INT": self.on_item_int,
+            "MISSION_ITEM": self.on_item,
+            "MISSION_REQUEST_LIST": self.on_request_list,
+            "MISSION_REQUEST_INT": self.on_request_int,
+            "MISSION_REQUEST": self.on_request,
+            "MISSION_ACK": self.on_ack,
+            "MISSION_CLEAR_ALL": self.on_clear_all,
+            "MISSION_SET_CURRENT": self.on_set_current,
+            "MISSION_WRITE_PARTIAL_LIST": self.on_write_partial_list,
         }

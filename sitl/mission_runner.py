@@ -223,8 +223,10 @@ class MissionRunner:
         if self.stage == "goto":
             target = nav.target
             radius = item.params[1] if item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.params[1] > 0 else None
-            inside = (math.hypot(pos[0] - target[0], pos[1] - target[1]) <= (radius or DEFAULT_ACCEPTANCE_M)
-                      and abs(pos[2] - target[2]) <= ALTITUDE_ACCEPTANCE_M)
+            inside = (
+                math.hypot(pos[0] - target[0], pos[1] - target[1]) <= (radius or DEFAULT_ACCEPTANCE_M)
+                and abs(pos[2] - target[2]) <= ALTITUDE_ACCEPTANCE_M
+            )
             if not inside:
                 return False
             if cmd == mavlink.MAV_CMD_NAV_LOITER_UNLIM:

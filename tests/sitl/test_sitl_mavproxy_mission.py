@@ -1,4 +1,4 @@
-"""MAVProxy (PyPI) drives a mission through its console: ``wp load`` of a WPL 110 file, ``wp list``, fly it (MISSION_START).
+"""MAVProxy (PyPI) drives a mission from its console: `wp load` of a WPL 110 file, `wp list`, MISSION_START.
 
 MAVProxy runs as a subprocess with its console on a pipe (commands written to stdin once it has
 detected the vehicle, as a user would type them); the WPL file is written with pymavlink's mavwp.
@@ -28,8 +28,11 @@ LAT, LON = 47.397742, 8.545594  # the SITL's default origin
 def write_plan(path: Path) -> list[tuple[int, float, float, float]]:
     """A WPL 110 file: takeoff to 3 m, a waypoint 4.5 m north, land there; (command, lat, lon, alt) per item."""
     rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
-    plan = [(mavlink.MAV_CMD_NAV_TAKEOFF, LAT, LON, 3.0), (mavlink.MAV_CMD_NAV_WAYPOINT, LAT + 4e-5, LON, 3.0),
-            (mavlink.MAV_CMD_NAV_LAND, LAT + 4e-5, LON, 0.0)]
+    plan = [
+        (mavlink.MAV_CMD_NAV_TAKEOFF, LAT, LON, 3.0),
+        (mavlink.MAV_CMD_NAV_WAYPOINT, LAT + 4e-5, LON, 3.0),
+        (mavlink.MAV_CMD_NAV_LAND, LAT + 4e-5, LON, 0.0),
+    ]
     loader = mavwp.MAVWPLoader(target_system=1, target_component=1)
     for seq, (cmd, lat, lon, alt) in enumerate(plan):
         loader.add(mavlink.MAVLink_mission_item_message(1, 1, seq, rel, cmd, 0, 1, 0, 0, 0, 0, lat, lon, alt))
@@ -82,9 +85,17 @@ async def test_mavproxy_loads_lists_and_flies_a_wpl_mission(tmp_path: Path) -> N
     async with SitlServer([parse_vehicle_spec("quad:a")], config) as server:
         fw = server.vehicles[0].firmware
         proc = await asyncio.create_subprocess_exec(
-            sys.executable, MAVPROXY, f"--master=udpin:{LOOPBACK}:{port}", f"--state-basedir={tmp_path}",
-            "--aircraft=sitl", "--default-modules=wp,arm,cmdlong", stdin=asyncio.subprocess.PIPE,
-            stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.STDOUT, cwd=tmp_path)
+            sys.executable,
+            MAVPROXY,
+            f"--master=udpin:{LOOPBACK}:{port}",
+            f"--state-basedir={tmp_path}",
+            "--aircraft=sitl",
+            "--default-modules=wp,arm,cmdlong",
+            stdin=asyncio.subprocess.PIPE,
+            stdout=asyncio.subprocess.PIPE,
+            stderr=asyncio.subprocess.STDOUT,
+            cwd=tmp_path,
+        )
         console = Console(proc)
         try:
             await console.expect("Detected vehicle 1:1")

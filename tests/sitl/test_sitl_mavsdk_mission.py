@@ -36,14 +36,43 @@ def survey(lat0: float, lon0: float) -> list[MissionItem]:
         action = MissionItem.VehicleAction.LAND if k == len(legs) - 1 else MissionItem.VehicleAction.NONE
         lat, lon = round(lat0 + n / M_PER_DEG_LAT, 7), round(lon0 + e * east, 7)  # degE7, as MISSION_ITEM_INT
         # camera_photo_interval_s 1.0: what MAVSDK's download reports for an item without a camera action
-        items.append(MissionItem(lat, lon, 3.0, 4.0, True, float("nan"), float("nan"), MissionItem.CameraAction.NONE,
-                                 float("nan"), 1.0, 1.0, float("nan"), float("nan"), action))
+        items.append(
+            MissionItem(
+                lat,
+                lon,
+                3.0,
+                4.0,
+                True,
+                float("nan"),
+                float("nan"),
+                MissionItem.CameraAction.NONE,
+                float("nan"),
+                1.0,
+                1.0,
+                float("nan"),
+                float("nan"),
+                action,
+            )
+        )
     return items
 
 
-FIELDS = ("latitude_deg", "longitude_deg", "relative_altitude_m", "speed_m_s", "is_fly_through", "gimbal_pitch_deg",
-          "gimbal_yaw_deg", "camera_action", "loiter_time_s", "camera_photo_interval_s", "acceptance_radius_m",
-          "yaw_deg", "camera_photo_distance_m", "vehicle_action")
+FIELDS = (
+    "latitude_deg",
+    "longitude_deg",
+    "relative_altitude_m",
+    "speed_m_s",
+    "is_fly_through",
+    "gimbal_pitch_deg",
+    "gimbal_yaw_deg",
+    "camera_action",
+    "loiter_time_s",
+    "camera_photo_interval_s",
+    "acceptance_radius_m",
+    "yaw_deg",
+    "camera_photo_distance_m",
+    "vehicle_action",
+)
 
 
 def fields(item: MissionItem) -> tuple[object, ...]:

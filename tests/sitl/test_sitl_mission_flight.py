@@ -28,8 +28,15 @@ async def test_a_mission_flies_takeoff_speed_waypoints_loiter_and_land(quad: Har
     nan = math.nan
     items = [
         item(0, mavlink.MAV_CMD_NAV_TAKEOFF, z=4.0, params=(0.0, 0.0, 0.0, nan)),
-        item(1, mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=mavlink.MAV_FRAME_MISSION, x=0, y=0, z=0.0,
-             params=(1.0, 3.0, -1.0, 0.0)),
+        item(
+            1,
+            mavlink.MAV_CMD_DO_CHANGE_SPEED,
+            frame=mavlink.MAV_FRAME_MISSION,
+            x=0,
+            y=0,
+            z=0.0,
+            params=(1.0, 3.0, -1.0, 0.0),
+        ),
         item(2, x=north(8.0), z=4.0, params=(1.0, 0.5, 0.0, nan)),  # hold 1 s, acceptance 0.5 m
         item(3, mavlink.MAV_CMD_NAV_LOITER_TIME, x=north(8.0), y=LON0 + 100, z=5.0, params=(2.0, 0.0, 0.0, 0.0)),
         item(4, mavlink.MAV_CMD_NAV_LAND, x=north(0.0), y=LON0, z=0.0, params=(0.0, 0.0, 0.0, nan)),
@@ -86,17 +93,27 @@ async def test_a_fence_polygon_breach_takes_gf_action_and_rtl_goes_to_the_rally_
     cmd = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
     square = [(-10.0, -10.0), (-10.0, 10.0), (10.0, 10.0), (10.0, -10.0)]
     e7 = round(10.0 * DEG_E7_PER_M / math.cos(math.radians(47.4)))
-    fence = [item(i, cmd, x=north(a), y=LON0 + round(b / 10.0 * e7), z=0.0, params=(4.0, 0, 0, 0), mission_type=FENCE)
-             for i, (a, b) in enumerate(square)]
+    fence = [
+        item(i, cmd, x=north(a), y=LON0 + round(b / 10.0 * e7), z=0.0, params=(4.0, 0, 0, 0), mission_type=FENCE)
+        for i, (a, b) in enumerate(square)
+    ]
     assert (await upload(quad, fence, FENCE)).type == mavlink.MAV_MISSION_ACCEPTED
-    rally = [item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, x=north(6.0), y=LON0, z=5.0, params=(0, 0, 0, 0),
-                  mission_type=RALLY)]
+    rally = [
+        item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, x=north(6.0), y=LON0, z=5.0, params=(0, 0, 0, 0), mission_type=RALLY)
+    ]
     assert (await upload(quad, rally, RALLY)).type == mavlink.MAV_MISSION_ACCEPTED
     quad.client.set_param("GF_ACTION", 3)  # RTL
     quad.client.set_param("RTL_RETURN_ALT", 5.0)
     await quad.advance(0.1)
-    slow = item(0, mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=mavlink.MAV_FRAME_MISSION, x=0, y=0, z=0.0,
-                params=(1.0, 2.0, -1.0, 0.0))
+    slow = item(
+        0,
+        mavlink.MAV_CMD_DO_CHANGE_SPEED,
+        frame=mavlink.MAV_FRAME_MISSION,
+        x=0,
+        y=0,
+        z=0.0,
+        params=(1.0, 2.0, -1.0, 0.0),
+    )
     mission = [slow, item(1, x=north(25.0), z=4.0)]
     assert (await upload(quad, mission, MISSION)).type == mavlink.MAV_MISSION_ACCEPTED
     await quad.arm_and_take_off(4.0)

@@ -22,9 +22,16 @@ REL_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
 LAT0, LON0 = 473977420, 85455940  # the SITL's default origin, degE7
 
 
-def item(seq: int, command: int = mavlink.MAV_CMD_NAV_WAYPOINT, frame: int = REL_INT, x: int = LAT0, y: int = LON0,
-         z: float = 5.0, params: tuple[float, float, float, float] = (0.0, 1.0, 0.0, float("nan")),
-         mission_type: int = MISSION) -> Any:
+def item(
+    seq: int,
+    command: int = mavlink.MAV_CMD_NAV_WAYPOINT,
+    frame: int = REL_INT,
+    x: int = LAT0,
+    y: int = LON0,
+    z: float = 5.0,
+    params: tuple[float, float, float, float] = (0.0, 1.0, 0.0, float("nan")),
+    mission_type: int = MISSION,
+) -> Any:
     return mavlink.MAVLink_mission_item_int_message(1, 1, seq, frame, command, 0, 1, *params, x, y, z, mission_type)
 
 
@@ -78,14 +85,29 @@ async def download(h: Harness, mission_type: int = MISSION) -> list[Any]:
 
 
 def fields(msg: Any) -> tuple[Any, ...]:
-    return (msg.seq, msg.frame, msg.command, msg.autocontinue, msg.param1, msg.param2, msg.param3, msg.x, msg.y, msg.z,
-            msg.mission_type)
+    return (
+        msg.seq,
+        msg.frame,
+        msg.command,
+        msg.autocontinue,
+        msg.param1,
+        msg.param2,
+        msg.param3,
+        msg.x,
+        msg.y,
+        msg.z,
+        msg.mission_type,
+    )
 
 
 async def test_autopilot_version_advertises_the_mission_protocol(quad: Harness) -> None:
-    for flag in (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT, mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE,
-                 mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY, mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
-                 mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2):
+    for flag in (
+        mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT,
+        mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE,
+        mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY,
+        mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT,
+        mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+    ):
         assert CAPABILITIES & flag
     assert await quad.command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == 0
     assert quad.client.last("AUTOPILOT_VERSION").capabilities == CAPABILITIES
@@ -97,12 +119,24 @@ async def test_upload_then_download_returns_the_plan(quad: Harness, mission_type
         items = survey(4)
     elif mission_type == FENCE:
         cmd = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
-        items = [item(i, cmd, x=LAT0 + d[0], y=LON0 + d[1], z=0.0, params=(4.0, 0.0, 0.0, 0.0), mission_type=FENCE)
-                 for i, d in enumerate([(-500, -500), (-500, 500), (500, 500), (500, -500)])]
-        items.append(item(4, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, x=LAT0 + 300, z=0.0,
-                          params=(5.0, 0.0, 0.0, 0.0), mission_type=FENCE))
+        items = [
+            item(i, cmd, x=LAT0 + d[0], y=LON0 + d[1], z=0.0, params=(4.0, 0.0, 0.0, 0.0), mission_type=FENCE)
+            for i, d in enumerate([(-500, -500), (-500, 500), (500, 500), (500, -500)])
+        ]
+        items.append(
+            item(
+                4,
+                mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+                x=LAT0 + 300,
+                z=0.0,
+                params=(5.0, 0.0, 0.0, 0.0),
+                mission_type=FENCE,
+            )
+        )
     else:
-        items = [item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, x=LAT0 + 200, params=(0.0, 0.0, 0.0, 0.0), mission_type=RALLY)]
+        items = [
+            item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, x=LAT0 + 200, params=(0.0, 0.0, 0.0, 0.0), mission_type=RALLY)
+        ]
     ack = await upload(quad, items, mission_type)
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and ack.mission_type == mission_type
     back = await download(quad, mission_type)
@@ -138,11 +172,21 @@ async def test_every_request_gets_its_reply_and_refusals_carry_px4s_result(quad:
     # an unsupported frame, an unsupported command, a fence item in a mission, a too-small polygon
     for bad, result, kind in [
         (item(0, frame=mavlink.MAV_FRAME_LOCAL_NED), mavlink.MAV_MISSION_UNSUPPORTED_FRAME, MISSION),
-        (item(0, mavlink.MAV_CMD_DO_SET_SERVO, frame=mavlink.MAV_FRAME_MISSION), mavlink.MAV_MISSION_UNSUPPORTED,
-         MISSION),
-        (item(0, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, params=(5.0, 0, 0, 0)), mavlink.MAV_MISSION_ERROR, MISSION),
-        (item(0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, params=(2.0, 0, 0, 0), mission_type=FENCE),
-         mavlink.MAV_MISSION_ERROR, FENCE),
+        (
+            item(0, mavlink.MAV_CMD_DO_SET_SERVO, frame=mavlink.MAV_FRAME_MISSION),
+            mavlink.MAV_MISSION_UNSUPPORTED,
+            MISSION,
+        ),
+        (
+            item(0, mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, params=(5.0, 0, 0, 0)),
+            mavlink.MAV_MISSION_ERROR,
+            MISSION,
+        ),
+        (
+            item(0, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, params=(2.0, 0, 0, 0), mission_type=FENCE),
+            mavlink.MAV_MISSION_ERROR,
+            FENCE,
+        ),
         (item(0, mission_type=RALLY), mavlink.MAV_MISSION_UNSUPPORTED, RALLY),
     ]:
         ack = await upload(quad, [bad, bad], kind)
