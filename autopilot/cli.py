@@ -1,4 +1,4 @@
-"""The `formation` command: simulate, sitl, fly, bench, mission.
+"""The `formation` command: simulate, sitl, fly, bench, mission, sweep.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``;
 only the one named on the command line is imported, so `formation --help` stays fast.  User errors (``UserError``:
@@ -23,6 +23,7 @@ COMMANDS = {
     "simulate": ("autopilot.simulate", "fly a mission in-process (plant + controllers, no MAVLink)"),
     "sitl": ("autopilot.sitl_cli", "serve a mission's vehicles (or ad-hoc ones) as MAVLink autopilots"),
     "bench": ("autopilot.bench", "benchmarks: simulate, sitl, loop"),
+    "sweep": ("autopilot.campaign.cli", "run a campaign of simulate runs (grid / Monte Carlo) on Dask"),
 }
 OPTIONAL_COMMANDS = {
     "fly": ("autopilot.companion.cli", "fly a mission's formation over MAVLink (bundled SITL by default)"),

@@ -21,7 +21,8 @@ from sitl import kernel as K
 
 from .errors import UserError
 from .metrics import VehicleTrace
-from .mission import Mission, load_mission
+from .campaign.overrides import load_mission_with
+from .mission import Mission
 from .output_dir import run_dir
 from .report import print_report
 from .run_report import run_metrics, write_run
@@ -90,11 +91,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="output folder (default: a new out/<mission>-<UTC time>/, out/latest points at it)")
     p.add_argument("--seed", type=int, help="random seed (default: the mission's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="set a mission key (repeatable), e.g. plant.a_scale=2.0 or vehicles.f1.start_ned_m=[1,2,-3]")
 
 
 def run(args: argparse.Namespace) -> int:
     console = Console()
-    mission = load_mission(args.mission)
+    mission = load_mission_with(args.mission, args.set)
     if args.rate is not None and not 1.0 <= args.rate <= 1000.0:
         raise UserError(f"--rate: expected a rate in 1..1000 Hz, got {args.rate:g}")
     if not 0.0 <= args.delay_ms <= 1000.0:
