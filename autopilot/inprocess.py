@@ -21,7 +21,7 @@ from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, 
 
 from .control import loop as C
 from .control.formation import REF_VEL
-from .control.params import QuadParams
+from .control.params import QUAD_MASS, QuadParams
 from .control.smc import STATE_N
 from .control.ugv import UGV_N, UGV_THETA
 from .formation_loop import FormationLoop
@@ -81,6 +81,7 @@ def _plant_arrays(mission: Mission, loop: FormationLoop, arr: K.KernelArrays, n_
     airframe: QuadParams = mission.airframe
     plant = (airframe.model_vector(mission.plant.a_scale, mission.plant.b_scale)
              if mission.plant.parametric_uncertainty else airframe.model_vector())
+    plant[QUAD_MASS] *= mission.plant.mass_scale  # an unknown payload: the loops' model keeps the nominal
     quad_ground = np.full(nq, mission.plant.ground_down_m if mission.plant.ground else np.inf)
     quad_dist, rover_dist = _disturbance_tables(mission, nq, nr, n_steps, dt, seed)
     rover_plant = mission.ugv.pack()
@@ -148,11 +149,18 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
     link = K.LinkArrays(arr.meas_hist, arr.predicted, arr.sp_hist, arr.log, loop.position.log_index(), arr.scratch)
     chunk = int(PHYSICS_HZ)
     wall0 = time.perf_counter()
-    for step0 in range(0, n_steps, chunk):
-        n = min(chunk, n_steps - step0)
-        K.run_chunk(step0, n, timing, loop.position.step, loop.loops, plant_arrays, link)
+    mass_step = (n_steps if mission.plant.mass_step_s is None
+                 else min(n_steps, int(round(mission.plant.mass_step_s * PHYSICS_HZ))))
+    step0 = 0
+    while step0 < n_steps:
+        if step0 == mass_step:  # the payload changes: the plant's mass, not the loops' model
+            plant_arrays.quad_plant[:, QUAD_MASS] = mission.airframe.mass * mission.plant.mass_step_scale
+        end = min(step0 + chunk, n_steps)
+        end = mass_step if step0 < mass_step < end else end
+        K.run_chunk(step0, end - step0, timing, loop.position.step, loop.loops, plant_arrays, link)
         if progress is not None:
-            progress((step0 + n) * dt)
+            progress(end * dt)
+        step0 = end
     wall = time.perf_counter() - wall0
     log = arr.log
     for i in rovers:  # a rover has no altitude reference: its z error is defined as 0

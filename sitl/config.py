@@ -25,6 +25,11 @@ class PlantConfig:
     b_scale: float = field(default=1.75, metadata={"gt": 0.0, "le": 100.0})
     ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
     ground_down_m: float = field(default=0.0, metadata={"ge": -1.0e4, "le": 1.0e4})  # NED down of the ground
+    # unknown payload (`formation simulate` only): the plant's mass x mass_scale, the loops keep the nominal;
+    # from mass_step_s on (None: never) x mass_step_scale instead -- a payload picked up or dropped in flight
+    mass_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0})
+    mass_step_s: float | None = field(default=None, metadata={"ge": 0.0})
+    mass_step_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0})
 
 
 @dataclass(frozen=True)

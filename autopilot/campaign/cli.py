@@ -25,7 +25,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .runner import run_campaign  # dask: only when a campaign runs
+    try:
+        from .runner import run_campaign  # dask: only when a campaign runs
+    except ModuleNotFoundError as exc:
+        raise UserError(f"needs {exc.name}: pip install 'mavformation[campaign]' (dask[distributed], pyarrow)") from None
     from .summary import failure_reasons, summary_table, write_plots
 
     console = Console()

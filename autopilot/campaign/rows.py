@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from .overrides import format_value
-from .spec import MAX_ROWS, Campaign, CampaignError, Distribution, split_simulate
+from .spec import MAX_ROWS, Campaign, CampaignError, Distribution, Scenario, split_simulate
 
 
 @dataclass(frozen=True)
@@ -89,12 +89,14 @@ def _draw(d: Distribution, rng: np.random.Generator) -> Any:
     return [n + radius * math.cos(angle), e + radius * math.sin(angle), down]
 
 
-def sample_values(campaign: Campaign, draw: int) -> dict[str, Any]:
-    """The Monte Carlo values of draw ``draw`` (empty without [monte_carlo])."""
-    if not campaign.mc_vary:
+def sample_values(campaign: Campaign, draw: int, scenario: Scenario | None = None) -> dict[str, Any]:
+    """The Monte Carlo values of draw ``draw``: the campaign's keys (the same for every scenario), then the
+    scenario's own [scenarios.monte_carlo] keys from the same stream (empty without [monte_carlo])."""
+    if not campaign.mc_runs:
         return {}
     rng = np.random.default_rng([campaign.mc_seed, draw])
-    return {k: _draw(d, rng) for k, d in campaign.mc_vary.items()}
+    keys = {**campaign.mc_vary, **(scenario.vary if scenario is not None else {})}
+    return {k: _draw(d, rng) for k, d in keys.items()}
 
 
 def row_count(campaign: Campaign) -> int:
@@ -112,7 +114,7 @@ def iter_rows(campaign: Campaign) -> Iterator[Row]:
     for s in campaign.scenarios:
         for point in itertools.product(*(campaign.grid[k] for k in keys)):
             for draw in range(max(campaign.mc_runs, 1)):
-                drawn = sample_values(campaign, draw)
+                drawn = sample_values(campaign, draw, s)
                 for seed in campaign.seeds:
                     overrides = {**s.fixed, **dict(zip(keys, point, strict=True)), **drawn}
                     if seed is not None:

@@ -69,6 +69,7 @@ class Scenario:
     mission: Path
     table: dict[str, Any]  # the mission file's TOML table
     fixed: dict[str, Any]  # `set`: this scenario's own overrides
+    vary: dict[str, Distribution] = field(default_factory=dict)  # its own [scenarios.monte_carlo] keys
 
 
 @dataclass(frozen=True)
@@ -159,9 +160,9 @@ def _scenarios(src: Path, raw: Any) -> tuple[Scenario, ...]:
     out = []
     for i, s in enumerate(raw):
         where = f"{src}: scenarios[{i}]"
-        unknown = set(s) - {"mission", "family", "set"}
+        unknown = set(s) - {"mission", "family", "set", "monte_carlo"}
         if unknown:
-            raise _err(f"{where}.{sorted(unknown)[0]}", "unknown key (expected one of: family, mission, set)")
+            raise _err(f"{where}.{sorted(unknown)[0]}", "unknown key (expected one of: family, mission, monte_carlo, set)")
         if not isinstance(s.get("mission"), str):
             raise _err(f"{where}.mission", f"expected a mission file name, got {s.get('mission')!r:.60}")
         path = (src.parent / s["mission"]) if not Path(s["mission"]).is_absolute() else Path(s["mission"])
@@ -178,7 +179,14 @@ def _scenarios(src: Path, raw: Any) -> tuple[Scenario, ...]:
         fixed = _flatten(fixed, "", lambda v: False)
         for k in fixed:
             _check_key(f"{where}.set.{k}", k)
-        out.append(Scenario(family, path, table, fixed))
+        vary_raw = s.get("monte_carlo", {})
+        if not isinstance(vary_raw, dict):
+            raise _err(f"{where}.monte_carlo", f"expected a table of distributions, got {vary_raw!r:.60}")
+        vary = {}
+        for k, spec in _flatten(vary_raw, "", _is_distribution).items():
+            _check_key(f"{where}.monte_carlo.{k}", k)
+            vary[k] = _distribution(f"{where}.monte_carlo.{k}", spec)
+        out.append(Scenario(family, path, table, fixed, vary))
     return tuple(out)
 
 
@@ -234,10 +242,14 @@ def _parse(src: Path, doc: dict[str, Any]) -> Campaign:
     both = set(grid) & set(vary)
     if both:
         raise _err(f"{src}: monte_carlo.{sorted(both)[0]}", "is a [grid] axis too")
+    scenarios = _scenarios(src, doc.get("scenarios"))
+    for i, sc in enumerate(scenarios):
+        if sc.vary and not runs:
+            raise _err(f"{src}: scenarios[{i}].monte_carlo", "needs a [monte_carlo] table with runs = N")
     fail = doc.get("fail_final_error_m", 0.5)
     if not _is_number(fail) or fail <= 0:
         raise _err(f"{src}: fail_final_error_m", f"expected a number > 0, got {fail!r:.60}")
-    return Campaign(name, src, _scenarios(src, doc.get("scenarios")), controllers, seeds, grid, runs, mc_seed, vary,
+    return Campaign(name, src, scenarios, controllers, seeds, grid, runs, mc_seed, vary,
                     float(fail))
 
 
@@ -260,10 +272,14 @@ def _check_simulate_option(where: str, key: str, value: Any) -> None:
 def check_keys(campaign: Campaign, samples: list[tuple[str, str, Any]]) -> None:
     """Load every scenario's mission with each (section, key, value) sample on its own: a one-line error
     naming the campaign key if the mission refuses it."""
+    from .rows import sample_values  # rows imports this module
+
     src = campaign.source
     for i, s in enumerate(campaign.scenarios):
         mission_keys, _ = split_simulate(s.fixed)
         checks = [(f"scenarios[{i}].set", k, v) for k, v in s.fixed.items()] + samples
+        checks += [(f"scenarios[{i}].monte_carlo", k, v) for k, v in sample_values(campaign, 0, s).items()
+                   if k in s.vary]
         for section, key, value in checks:
             where = f"{src}: {section}.{key}"
             if key.startswith("simulate."):
