@@ -19,9 +19,9 @@ from autopilot.control.registry import controller_names, get_controller
 from autopilot.inprocess import SimResult, simulate
 from sitl import kernel as K
 
+from .campaign.overrides import load_mission_with
 from .errors import UserError
 from .metrics import VehicleTrace
-from .campaign.overrides import load_mission_with
 from .mission import Mission
 from .output_dir import run_dir
 from .report import print_report

@@ -15,11 +15,23 @@ from .spec import load_campaign
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("campaign", help="campaign file (TOML, docs/campaigns.md)")
-    p.add_argument("--out", type=Path, metavar="DIR",
-                   help="results folder (default: out/sweep-<campaign name>/); a rerun resumes in it")
-    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (default: a LocalCluster)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="results folder (default: out/sweep-<campaign name>/); a rerun resumes in it",
+    )
+    p.add_argument(
+        "--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask scheduler (default: a LocalCluster)"
+    )
     p.add_argument("--workers", type=int, metavar="N", help="LocalCluster worker processes (default: one per core)")
-    p.add_argument("--batch", type=int, default=1, metavar="ROWS", help="rows per Dask task (default 1)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=4,
+        metavar="ROWS",
+        help="rows per Dask task (default 4: a task costs ~15-20 ms of scheduling, docs/campaigns.md)",
+    )
     p.add_argument("--show-row", type=int, metavar="N", help="print row N's `formation simulate` command and exit")
     p.add_argument("--no-plots", action="store_true", help="skip cdf.png and box.png")
 
@@ -28,7 +40,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         from .runner import run_campaign  # dask: only when a campaign runs
     except ModuleNotFoundError as exc:
-        raise UserError(f"needs {exc.name}: pip install 'mavformation[campaign]' (dask[distributed], pyarrow)") from None
+        raise UserError(
+            f"needs {exc.name}: pip install 'mavformation[campaign]' (dask[distributed], pyarrow)"
+        ) from None
     from .summary import failure_reasons, summary_table, write_plots
 
     console = Console()
@@ -44,11 +58,20 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--batch: expected 1..10000 rows, got {args.batch}")
     out = args.out or Path("out") / f"sweep-{campaign.name}"
     console.print(f"{campaign.name}: {row_count(campaign)} rows -> {out}/")
-    res = run_campaign(campaign, out, scheduler=args.scheduler, workers=args.workers, batch=args.batch,
-                       console=console, show_progress=console.is_terminal)
+    res = run_campaign(
+        campaign,
+        out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        batch=args.batch,
+        console=console,
+        show_progress=console.is_terminal,
+    )
     if res.ran:
-        console.print(f"ran {res.ran} rows in {res.wall_s:.1f} s on {res.workers} workers "
-                      f"({res.ran / max(res.wall_s, 1e-9):.2f} rows/s); {res.skipped} already done")
+        console.print(
+            f"ran {res.ran} rows in {res.wall_s:.1f} s on {res.workers} workers "
+            f"({res.ran / max(res.wall_s, 1e-9):.2f} rows/s); {res.skipped} already done"
+        )
     else:
         console.print(f"all {res.skipped} rows already done")
     console.print(summary_table(res.records, f"{campaign.name}: {len(res.records)} runs"))

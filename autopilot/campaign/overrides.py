@@ -49,7 +49,7 @@ def parse_value(text: str) -> Any:
     except tomllib.TOMLDecodeError:
         if _BARE_KEY.match(text):
             return text
-        raise OverrideError(f"{text!r}: expected a TOML value (number, true/false, \"string\", [list])") from None
+        raise OverrideError(f'{text!r}: expected a TOML value (number, true/false, "string", [list])') from None
 
 
 def parse_set(item: str) -> tuple[str, Any]:

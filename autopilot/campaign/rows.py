@@ -101,8 +101,7 @@ def sample_values(campaign: Campaign, draw: int, scenario: Scenario | None = Non
 
 def row_count(campaign: Campaign) -> int:
     points = math.prod(len(v) for v in campaign.grid.values())
-    return (len(campaign.scenarios) * points * max(campaign.mc_runs, 1) * len(campaign.seeds)
-            * len(campaign.controllers))
+    return len(campaign.scenarios) * points * max(campaign.mc_runs, 1) * len(campaign.seeds) * len(campaign.controllers)
 
 
 def iter_rows(campaign: Campaign) -> Iterator[Row]:

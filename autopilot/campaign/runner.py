@@ -52,8 +52,18 @@ def dask_client(scheduler: str | None, workers: int, memory_limit: str = "auto")
             yield client
         return
     env = {k: os.environ[k] for k in ("MAVFORMATION_CACHE", "MAVFORMATION_NO_JIT", "PYTHONPATH") if k in os.environ}
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                      silence_logs=logging.ERROR, env=env, memory_limit=memory_limit) as cluster, Client(cluster) as client:
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.ERROR,
+            env=env,
+            memory_limit=memory_limit,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         yield client
 
 
@@ -62,17 +72,27 @@ def _check_resume(rows: list[Row], done: dict[int, dict[str, Any]], out: Path) -
     for row_id, rec in done.items():
         row = by_id.get(row_id)
         if row is None or rec.get("digest") != row.digest:
-            raise CampaignError(f"{out}: row {row_id} was written by a different campaign (or an edited one); "
-                                "use another --out, or delete the folder to start again")
+            raise CampaignError(
+                f"{out}: row {row_id} was written by a different campaign (or an edited one); "
+                "use another --out, or delete the folder to start again"
+            )
 
 
 def _batches(rows: list[Row], size: int) -> list[list[Row]]:
-    return [rows[i:i + size] for i in range(0, len(rows), size)]
+    return [rows[i : i + size] for i in range(0, len(rows), size)]
 
 
-def run_campaign(campaign: Campaign, out: Path, *, scheduler: str | None = None, workers: int | None = None,
-                 batch: int = 1, console: Console | None = None, show_progress: bool = True,
-                 memory_limit: str = "auto") -> SweepResult:
+def run_campaign(
+    campaign: Campaign,
+    out: Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    batch: int = 1,
+    console: Console | None = None,
+    show_progress: bool = True,
+    memory_limit: str = "auto",
+) -> SweepResult:
     from distributed import as_completed
 
     console = console or Console()
@@ -80,8 +100,9 @@ def run_campaign(campaign: Campaign, out: Path, *, scheduler: str | None = None,
     store = ResultStore(out)
     done = store.load()
     if store.dropped_lines:
-        console.print(f"{store.journal}: dropped {store.dropped_lines} unreadable line(s) (a killed write); "
-                      "their rows run again")
+        console.print(
+            f"{store.journal}: dropped {store.dropped_lines} unreadable line(s) (a killed write); their rows run again"
+        )
     _check_resume(rows, done, out)
     todo = [r for r in rows if r.row_id not in done]
     tables = {str(s.mission): s.table for s in campaign.scenarios}
@@ -92,8 +113,9 @@ def run_campaign(campaign: Campaign, out: Path, *, scheduler: str | None = None,
         if todo:
             with dask_client(scheduler, n_workers, memory_limit) as client:
                 used_workers = len(client.scheduler_info()["workers"])
-                wall = _submit_all(client, as_completed, todo, tables, campaign, batch, store, done, console,
-                                   show_progress, len(rows))
+                wall = _submit_all(
+                    client, as_completed, todo, tables, campaign, batch, store, done, console, show_progress, len(rows)
+                )
     finally:
         store.close()
     records = list(done.values())
@@ -101,19 +123,45 @@ def run_campaign(campaign: Campaign, out: Path, *, scheduler: str | None = None,
     return SweepResult(records, len(todo), len(rows) - len(todo), wall, used_workers, table)
 
 
-def _submit_all(client: Any, as_completed: Any, todo: list[Row], tables: dict[str, dict], campaign: Campaign,
-                batch: int, store: ResultStore, done: dict[int, dict[str, Any]], console: Console,
-                show_progress: bool, total: int) -> float:
+def _submit_all(
+    client: Any,
+    as_completed: Any,
+    todo: list[Row],
+    tables: dict[str, dict],
+    campaign: Campaign,
+    batch: int,
+    store: ResultStore,
+    done: dict[int, dict[str, Any]],
+    console: Console,
+    show_progress: bool,
+    total: int,
+) -> float:
     """Submit ``todo`` in batches and write rows as they finish; returns the wall time."""
     wall0 = time.perf_counter()
-    futures = [client.submit(run_batch, [Task(r, tables[r.mission], campaign.fail_final_error_m) for r in group],
-                             pure=False, key=f"rows-{group[0].row_id}-{group[-1].row_id}-{time.time_ns()}")
-               for group in _batches(todo, max(1, batch))]
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("failed {task.fields[failed]}"),
-               TimeElapsedColumn(), TimeRemainingColumn())
+    futures = [
+        client.submit(
+            run_batch,
+            [Task(r, tables[r.mission], campaign.fail_final_error_m) for r in group],
+            pure=False,
+            key=f"rows-{group[0].row_id}-{group[-1].row_id}-{time.time_ns()}",
+        )
+        for group in _batches(todo, max(1, batch))
+    ]
+    columns = (
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("failed {task.fields[failed]}"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+    )
     with Progress(*columns, console=console, disable=not show_progress) as progress:
-        task = progress.add_task(f"sweep {campaign.name}", total=total, completed=total - len(todo),
-                                 failed=sum(bool(r.get("failure")) for r in done.values()))
+        task = progress.add_task(
+            f"sweep {campaign.name}",
+            total=total,
+            completed=total - len(todo),
+            failed=sum(bool(r.get("failure")) for r in done.values()),
+        )
         failed = progress.tasks[0].fields["failed"]
         for future in as_completed(futures):
             for rec in future.result():

@@ -118,8 +118,9 @@ def _pair(where: str, v: Any) -> tuple[float, float]:
 
 def _distribution(where: str, spec: Any) -> Distribution:
     if not _is_distribution(spec):
-        raise _err(where, f"expected a distribution {{{' | '.join(f'{d} = [...]' for d in DISTRIBUTIONS)}}}, "
-                          f"got {spec!r:.60}")
+        raise _err(
+            where, f"expected a distribution {{{' | '.join(f'{d} = [...]' for d in DISTRIBUTIONS)}}}, got {spec!r:.60}"
+        )
     kind = next(k for k in spec if k in DISTRIBUTIONS)
     extra = set(spec) - {kind, *({"min", "max"} if kind == "normal" else {"center"} if kind == "ring" else set())}
     if extra:
@@ -137,8 +138,11 @@ def _distribution(where: str, spec: Any) -> Distribution:
             raise _err(f"{where}.min", f"expected numbers min <= max, got {low!r}, {high!r}")
         return Distribution(kind, (lo, hi), float(low), float(high))
     if not lo <= hi or (kind == "integers" and (lo != int(lo) or hi != int(hi) or lo >= hi)):
-        raise _err(f"{where}.{kind}", f"expected [low, high] with low {'<' if kind == 'integers' else '<='} high"
-                                      f"{' (integers)' if kind == 'integers' else ''}, got {spec[kind]!r}")
+        raise _err(
+            f"{where}.{kind}",
+            f"expected [low, high] with low {'<' if kind == 'integers' else '<='} high"
+            f"{' (integers)' if kind == 'integers' else ''}, got {spec[kind]!r}",
+        )
     if kind == "ring":
         center = spec.get("center", [0.0, 0.0, 0.0])
         if not (isinstance(center, list) and len(center) == 3 and all(_is_number(x) for x in center)) or lo < 0:
@@ -156,13 +160,15 @@ def _check_key(where: str, path: str) -> None:
 
 def _scenarios(src: Path, raw: Any) -> tuple[Scenario, ...]:
     if not isinstance(raw, list) or not raw or not all(isinstance(s, dict) for s in raw):
-        raise _err(f"{src}: scenarios", "expected one or more [[scenarios]] tables (mission = \"...\")")
+        raise _err(f"{src}: scenarios", 'expected one or more [[scenarios]] tables (mission = "...")')
     out = []
     for i, s in enumerate(raw):
         where = f"{src}: scenarios[{i}]"
         unknown = set(s) - {"mission", "family", "set", "monte_carlo"}
         if unknown:
-            raise _err(f"{where}.{sorted(unknown)[0]}", "unknown key (expected one of: family, mission, monte_carlo, set)")
+            raise _err(
+                f"{where}.{sorted(unknown)[0]}", "unknown key (expected one of: family, mission, monte_carlo, set)"
+            )
         if not isinstance(s.get("mission"), str):
             raise _err(f"{where}.mission", f"expected a mission file name, got {s.get('mission')!r:.60}")
         path = (src.parent / s["mission"]) if not Path(s["mission"]).is_absolute() else Path(s["mission"])
@@ -224,7 +230,9 @@ def _parse(src: Path, doc: dict[str, Any]) -> Campaign:
         controllers = _axis_list(f"{src}: controllers", doc["controllers"], str)
         for c in controllers:
             if c not in controller_names():
-                raise _err(f"{src}: controllers", f"unknown controller {c!r} (expected: {', '.join(controller_names())})")
+                raise _err(
+                    f"{src}: controllers", f"unknown controller {c!r} (expected: {', '.join(controller_names())})"
+                )
     seeds: tuple[int | None, ...] = (None,)
     if "seeds" in doc:
         seeds = _axis_list(f"{src}: seeds", doc["seeds"], int)
@@ -249,8 +257,7 @@ def _parse(src: Path, doc: dict[str, Any]) -> Campaign:
     fail = doc.get("fail_final_error_m", 0.5)
     if not _is_number(fail) or fail <= 0:
         raise _err(f"{src}: fail_final_error_m", f"expected a number > 0, got {fail!r:.60}")
-    return Campaign(name, src, scenarios, controllers, seeds, grid, runs, mc_seed, vary,
-                    float(fail))
+    return Campaign(name, src, scenarios, controllers, seeds, grid, runs, mc_seed, vary, float(fail))
 
 
 def split_simulate(overrides: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -278,8 +285,9 @@ def check_keys(campaign: Campaign, samples: list[tuple[str, str, Any]]) -> None:
     for i, s in enumerate(campaign.scenarios):
         mission_keys, _ = split_simulate(s.fixed)
         checks = [(f"scenarios[{i}].set", k, v) for k, v in s.fixed.items()] + samples
-        checks += [(f"scenarios[{i}].monte_carlo", k, v) for k, v in sample_values(campaign, 0, s).items()
-                   if k in s.vary]
+        checks += [
+            (f"scenarios[{i}].monte_carlo", k, v) for k, v in sample_values(campaign, 0, s).items() if k in s.vary
+        ]
         for section, key, value in checks:
             where = f"{src}: {section}.{key}"
             if key.startswith("simulate."):

@@ -67,25 +67,52 @@ def summary_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for (family, controller), rows in groups(records).items():
         failed = sum(bool(r["failure"]) for r in rows)
         for column in METRICS:
-            out.append({"family": family, "controller": controller, "metric": column, "runs": len(rows),
-                        "failure_rate": failed / len(rows), **stats(values(rows, column))})
+            out.append(
+                {
+                    "family": family,
+                    "controller": controller,
+                    "metric": column,
+                    "runs": len(rows),
+                    "failure_rate": failed / len(rows),
+                    **stats(values(rows, column)),
+                }
+            )
     return out
 
 
 def summary_table(records: list[dict[str, Any]], title: str) -> Table:
     table = Table(title=title)
-    for name, justify in (("family", "left"), ("controller", "left"), ("runs", "right"), ("failed", "right"),
-                          ("metric", "left"), ("unit", "left"), ("p50", "right"), ("p95", "right"),
-                          ("p99", "right"), ("max", "right")):
+    for name, justify in (
+        ("family", "left"),
+        ("controller", "left"),
+        ("runs", "right"),
+        ("failed", "right"),
+        ("metric", "left"),
+        ("unit", "left"),
+        ("p50", "right"),
+        ("p95", "right"),
+        ("p99", "right"),
+        ("max", "right"),
+    ):
         table.add_column(name, justify=justify)  # type: ignore[arg-type]
     rows = summary_rows(records)
     for i, s in enumerate(rows):
         label, unit, scale = METRICS[s["metric"]]
         first = i == 0 or (rows[i - 1]["family"], rows[i - 1]["controller"]) != (s["family"], s["controller"])
-        last = i == len(rows) - 1 or (rows[i + 1]["family"], rows[i + 1]["controller"]) != (s["family"], s["controller"])
-        table.add_row(s["family"] if first else "", s["controller"] if first else "", str(s["runs"]) if first else "",
-                      f"{s['failure_rate']:.1%}" if first else "", label, unit,
-                      *[_fmt(s[k], scale) for k in ("p50", "p95", "p99", "max")], end_section=last)
+        last = i == len(rows) - 1 or (rows[i + 1]["family"], rows[i + 1]["controller"]) != (
+            s["family"],
+            s["controller"],
+        )
+        table.add_row(
+            s["family"] if first else "",
+            s["controller"] if first else "",
+            str(s["runs"]) if first else "",
+            f"{s['failure_rate']:.1%}" if first else "",
+            label,
+            unit,
+            *[_fmt(s[k], scale) for k in ("p50", "p95", "p99", "max")],
+            end_section=last,
+        )
     return table
 
 
@@ -98,8 +125,9 @@ def failure_reasons(records: list[dict[str, Any]], limit: int = 5) -> list[str]:
     return [f"{n} x {k}" for k, n in sorted(counts.items(), key=lambda kv: -kv[1])[:limit]]
 
 
-def write_plots(out: Path, records: list[dict[str, Any]], name: str,
-                column: str = "max_xy_error_after_onset_m") -> list[Path]:
+def write_plots(
+    out: Path, records: list[dict[str, Any]], name: str, column: str = "max_xy_error_after_onset_m"
+) -> list[Path]:
     """cdf.png (empirical CDF per controller, one panel per family) and box.png, of ``column`` in mm."""
     plt = pyplot()
     by_family: dict[str, dict[str, np.ndarray]] = defaultdict(dict)

@@ -30,8 +30,14 @@ from .overrides import mission_from_table
 from .rows import Row
 from .spec import split_simulate
 
-VEHICLE_METRICS = ("max_xy_error_after_onset_m", "rms_xy_m", "final_xy_error_m", "settling_time_s",
-                   "tilt_cmd_variation_per_s", "thrust_variation_per_s")
+VEHICLE_METRICS = (
+    "max_xy_error_after_onset_m",
+    "rms_xy_m",
+    "final_xy_error_m",
+    "settling_time_s",
+    "tilt_cmd_variation_per_s",
+    "thrust_variation_per_s",
+)
 
 
 @dataclass(frozen=True)
@@ -72,13 +78,15 @@ def flatten_metrics(metrics: dict[str, Any]) -> dict[str, float]:
 
 def _failure(flat: dict[str, float], limit_m: float) -> str:
     """Why the run failed, or "" if it did not."""
-    errors = {k: v for k, v in flat.items() if k.endswith(".final_xy_error_m") or k.endswith(".rms_xy_m")}
+    errors = {k: v for k, v in flat.items() if k.endswith((".final_xy_error_m", ".rms_xy_m"))}
     bad = [k.split(".")[0] for k, v in errors.items() if not math.isfinite(v)]
     if bad:
         return f"diverged: non-finite state of {bad[0]}"
     worst = max((v, k.split(".")[0]) for k, v in errors.items() if k.endswith(".final_xy_error_m"))
     if worst[0] > limit_m:
-        return f"did not recover: {worst[1]} ends {worst[0] * 1000:.0f} mm off its reference (limit {limit_m * 1000:.0f})"
+        return (
+            f"did not recover: {worst[1]} ends {worst[0] * 1000:.0f} mm off its reference (limit {limit_m * 1000:.0f})"
+        )
     return ""
 
 
@@ -87,9 +95,18 @@ def run_task(task: Task) -> dict[str, Any]:
     from autopilot.simulate import run_simulation  # heavy: imported in the worker, not by the client
 
     row = task.row
-    record: dict[str, Any] = {"row": row.row_id, "digest": row.digest, "family": row.family,
-                              "controller": row.controller or "", "gains": "", "seed": -1, "failure": True,
-                              "reason": "", "wall_s": 0.0, "overrides": json.dumps(row.overrides)}
+    record: dict[str, Any] = {
+        "row": row.row_id,
+        "digest": row.digest,
+        "family": row.family,
+        "controller": row.controller or "",
+        "gains": "",
+        "seed": -1,
+        "failure": True,
+        "reason": "",
+        "wall_s": 0.0,
+        "overrides": json.dumps(row.overrides),
+    }
     wall0 = time.perf_counter()
     try:
         mission_keys, options = split_simulate(row.overrides)
@@ -98,9 +115,17 @@ def run_task(task: Task) -> dict[str, Any]:
         gains = mission.resolve_gains("simulate")
         record.update(controller=controller, gains=gains, seed=mission.seed)
         delay_ms = float(options.get("delay_ms", 0.0))
-        results, _, _ = run_simulation(mission, [controller], gains=gains, rate_hz=mission.resolve_rate_hz("simulate"),
-                                       delay_ms=delay_ms, seed=None, console=Console(file=io.StringIO()),
-                                       show_progress=False, compensate_delay=bool(options.get("compensate_delay")))
+        results, _, _ = run_simulation(
+            mission,
+            [controller],
+            gains=gains,
+            rate_hz=mission.resolve_rate_hz("simulate"),
+            delay_ms=delay_ms,
+            seed=None,
+            console=Console(file=io.StringIO()),
+            show_progress=False,
+            compensate_delay=bool(options.get("compensate_delay")),
+        )
         flat = flatten_metrics(results[controller])
         record.update(flat)
         reason = _failure(flat, task.fail_final_error_m)

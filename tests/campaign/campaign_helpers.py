@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import resource
@@ -33,8 +34,9 @@ def start(args: list[str], **kw) -> subprocess.Popen:
 
 
 def run(args: list[str], timeout: float = 50.0) -> subprocess.CompletedProcess:
-    return subprocess.run(args, env=env(), preexec_fn=_cap, capture_output=True, text=True, timeout=timeout,
-                          cwd=ROOT, check=False)
+    return subprocess.run(
+        args, env=env(), preexec_fn=_cap, capture_output=True, text=True, timeout=timeout, cwd=ROOT, check=False
+    )
 
 
 def formation(*args: str, timeout: float = 50.0) -> subprocess.CompletedProcess:
@@ -44,10 +46,8 @@ def formation(*args: str, timeout: float = 50.0) -> subprocess.CompletedProcess:
 def stop(proc: subprocess.Popen, sig: int = 15) -> None:
     """Signal ``proc``'s process group (it and every child it started), then reap it."""
     if proc.poll() is None:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            pass
     try:
         proc.wait(timeout=15)
     except subprocess.TimeoutExpired:

@@ -62,9 +62,12 @@ def test_bad_campaign_files(tmp_path, capsys, campaign_file):
 @pytest.mark.timeout(30)
 def test_bad_set_values_of_simulate(tmp_path, capsys):
     out = ["--out", str(tmp_path / "o"), "--no-plots"]
-    for item, fragment in [("plant", "expected KEY.PATH=VALUE"), ("plant.a_scale=[1,", "expected a TOML value"),
-                           ("plant.a_scale=-2", "plant.a_scale: expected a value > 0"),
-                           ("vehicles.7.name=x", "index 7 out of range")]:
+    for item, fragment in [
+        ("plant", "expected KEY.PATH=VALUE"),
+        ("plant.a_scale=[1,", "expected a TOML value"),
+        ("plant.a_scale=-2", "plant.a_scale: expected a value > 0"),
+        ("vehicles.7.name=x", "index 7 out of range"),
+    ]:
         assert main(["simulate", str(SMOKE), "--set", item, *out]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and fragment in err, err

@@ -21,12 +21,11 @@ from autopilot.campaign.rows import iter_rows, sample_values
 from autopilot.campaign.spec import load_campaign
 from autopilot.mission import load_mission
 
-MISSIONS = sorted((ROOT / "missions").rglob("*.toml"))
+MISSIONS = sorted(p for p in (ROOT / "missions").rglob("*.toml") if "[[scenarios]]" not in p.read_text())
 
 
 @pytest.mark.timeout(60)
-@pytest.mark.parametrize("path", [p for p in MISSIONS if "campaign" not in p.stem and p.stem != "robustness"],
-                         ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", MISSIONS, ids=lambda p: p.stem)
 def test_dumped_mission_loads_to_the_same_mission(path):
     from autopilot.mission import parse_mission
 
@@ -37,20 +36,36 @@ def test_dumped_mission_loads_to_the_same_mission(path):
 
 def test_set_by_path_index_and_vehicle_name():
     table = tomllib.loads(SMOKE.read_text())
-    out = apply_overrides(table, {"plant.a_scale": 1.25, "vehicles.f1.start_ned_m": [1.0, 2.0, -3.0],
-                                  "vehicles.0.start_yaw_rad": 0.5, "disturbance.gust.sigma_mps": 0.3})
+    out = apply_overrides(
+        table,
+        {
+            "plant.a_scale": 1.25,
+            "vehicles.f1.start_ned_m": [1.0, 2.0, -3.0],
+            "vehicles.0.start_yaw_rad": 0.5,
+            "disturbance.gust.sigma_mps": 0.3,
+        },
+    )
     assert out["plant"]["a_scale"] == 1.25 and table["plant"].get("a_scale") is None  # a copy
     assert out["vehicles"][1]["start_ned_m"] == [1.0, 2.0, -3.0]
     assert out["vehicles"][0]["start_yaw_rad"] == 0.5
     assert out["disturbance"]["gust"] == {"sigma_mps": 0.3}  # the missing table is created
-    m = load_mission_with(SMOKE, ["plant.a_scale=1.25", "vehicles.f1.start_ned_m=[1.0, 2.0, -3.0]",
-                                  "controller.kind=pid", "disturbance.gust.sigma_mps=0.3"])
+    m = load_mission_with(
+        SMOKE,
+        [
+            "plant.a_scale=1.25",
+            "vehicles.f1.start_ned_m=[1.0, 2.0, -3.0]",
+            "controller.kind=pid",
+            "disturbance.gust.sigma_mps=0.3",
+        ],
+    )
     assert m.plant.a_scale == 1.25 and m.vehicle("f1").start_ned_m == (1.0, 2.0, -3.0)
     assert m.controller.kind == "pid" and m.disturbance.gust is not None and m.disturbance.gust.sigma_mps == 0.3
 
 
-@pytest.mark.parametrize("value", [0.1 + 0.2, 1e-300, -2.5e17, 3, True, False, "pid", "two words", "1e5", "true",
-                                   [1.0, -2.0, math.pi], {"a": 1}])
+@pytest.mark.parametrize(
+    "value",
+    [0.1 + 0.2, 1e-300, -2.5e17, 3, True, False, "pid", "two words", "1e5", "true", [1.0, -2.0, math.pi], {"a": 1}],
+)
 def test_set_values_round_trip_exactly(value):
     assert parse_value(format_value(value)) == value
     assert parse_set(f"a.b={format_value(value)}") == ("a.b", value)

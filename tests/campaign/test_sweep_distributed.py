@@ -22,15 +22,30 @@ def test_campaign_on_an_external_scheduler_matches_in_process_runs(tmp_path):
     scheduler = start([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"])
     worker = None
     try:
-        worker = start([DASK, "worker", address, "--host", "127.0.0.1", "--nworkers", "2", "--nthreads", "1",
-                        "--no-dashboard", "--memory-limit", "1GiB"])
+        worker = start(
+            [
+                DASK,
+                "worker",
+                address,
+                "--host",
+                "127.0.0.1",
+                "--nworkers",
+                "2",
+                "--nthreads",
+                "1",
+                "--no-dashboard",
+                "--memory-limit",
+                "1GiB",
+            ]
+        )
         from distributed import Client
 
         with Client(address, timeout="30s") as client:
             client.wait_for_workers(2, timeout=60)  # the sync point: both workers registered
         out = tmp_path / "sweep"
-        res = formation("sweep", str(SMOKE_CAMPAIGN), "--out", str(out), "--scheduler", address, "--no-plots",
-                        timeout=90)
+        res = formation(
+            "sweep", str(SMOKE_CAMPAIGN), "--out", str(out), "--scheduler", address, "--no-plots", timeout=90
+        )
         assert res.returncode == 0, res.stderr
         assert "ran 20 rows" in res.stdout and "on 2 workers" in res.stdout
     finally:
@@ -47,7 +62,8 @@ def test_campaign_on_an_external_scheduler_matches_in_process_runs(tmp_path):
 
 @pytest.mark.timeout(30)
 def test_unreachable_scheduler_is_a_one_line_error(tmp_path):
-    res = formation("sweep", str(SMOKE_CAMPAIGN), "--out", str(tmp_path / "x"), "--scheduler",
-                    f"tcp://127.0.0.1:{free_port()}")
+    res = formation(
+        "sweep", str(SMOKE_CAMPAIGN), "--out", str(tmp_path / "x"), "--scheduler", f"tcp://127.0.0.1:{free_port()}"
+    )
     assert res.returncode == 2
     assert res.stderr.count("\n") == 1 and "--scheduler" in res.stderr and "cannot connect" in res.stderr

@@ -32,8 +32,22 @@ def _lines(path):
 def test_killed_campaign_resumes_without_losing_or_redoing_rows(tmp_path, campaign_file):
     c = campaign_file(CAMPAIGN)
     out = tmp_path / "sweep"
-    proc = start([sys.executable, "-m", "autopilot.cli", "sweep", str(c), "--out", str(out), "--workers", "1",
-                  "--no-plots"])
+    proc = start(
+        [
+            sys.executable,
+            "-m",
+            "autopilot.cli",
+            "sweep",
+            str(c),
+            "--out",
+            str(out),
+            "--workers",
+            "1",
+            "--batch",
+            "1",
+            "--no-plots",
+        ]
+    )
     deadline = time.monotonic() + 60
     try:
         while _lines(out / "rows.jsonl") < 5:  # wait for the condition "5 rows finished", then kill
@@ -64,8 +78,12 @@ def test_killed_campaign_resumes_without_losing_or_redoing_rows(tmp_path, campai
 def test_resume_into_a_folder_of_another_campaign_is_refused(tmp_path, campaign_file):
     out = tmp_path / "sweep"
     small = CAMPAIGN.replace(f"runs = {ROWS // 2}", "runs = 2")
-    assert formation("sweep", str(campaign_file(small)), "--out", str(out), "--workers", "1",
-                     "--no-plots").returncode == 0
+    assert (
+        formation(
+            "sweep", str(campaign_file(small)), "--out", str(out), "--workers", "1", "--batch", "1", "--no-plots"
+        ).returncode
+        == 0
+    )
     other = campaign_file(small.replace("rng_seed = 5", "rng_seed = 6"), "other.toml")
     res = formation("sweep", str(other), "--out", str(out), "--workers", "1", "--no-plots")
     assert res.returncode == 2 and "different campaign" in res.stderr and res.stderr.count("\n") == 1
