@@ -46,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from .summary import failure_reasons, summary_table, write_plots
 
     console = Console()
-    if not console.is_terminal and console.width < 120:  # a log file or pipe: the summary's width, not 80
-        console = Console(width=120)
+    if not console.is_terminal and console.width < 132:  # a log file or pipe: the summary's width, not 80
+        console = Console(width=132)
     campaign = load_campaign(args.campaign)
     if args.show_row is not None:
         print(get_row(campaign, args.show_row).command())

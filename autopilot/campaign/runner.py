@@ -142,8 +142,7 @@ def _submit_all(
         client.submit(
             run_batch,
             [Task(r, tables[r.mission], campaign.fail_final_error_m) for r in group],
-            pure=False,
-            key=f"rows-{group[0].row_id}-{group[-1].row_id}-{time.time_ns()}",
+            pure=False,  # a fresh key per submission: a rerun never picks up another client's result
         )
         for group in _batches(todo, max(1, batch))
     ]

@@ -130,6 +130,8 @@ def write_plots(
 ) -> list[Path]:
     """cdf.png (empirical CDF per controller, one panel per family) and box.png, of ``column`` in mm."""
     plt = pyplot()
+    from matplotlib.ticker import NullFormatter
+
     by_family: dict[str, dict[str, np.ndarray]] = defaultdict(dict)
     for (family, controller), rows in groups(records).items():
         x = values(rows, column)
@@ -137,9 +139,13 @@ def write_plots(
     label = METRICS[column][0]
     families = sorted(by_family)
     files = []
+    cols = min(3, len(families))
+    rows = -(-len(families) // cols)
     for kind in ("cdf", "box"):
-        fig, axes = plt.subplots(1, len(families), figsize=(max(4.0, 3.6 * len(families)), 3.8), squeeze=False)
-        for ax, family in zip(axes[0], families, strict=True):
+        fig, axes = plt.subplots(rows, cols, figsize=(3.8 * cols + 0.4, 3.2 * rows + 0.6), squeeze=False)
+        for ax in axes.flat[len(families) :]:
+            ax.set_visible(False)
+        for ax, family in zip(axes.flat, families, strict=False):
             data = by_family[family]
             if kind == "cdf":
                 for controller, x in data.items():
@@ -154,6 +160,8 @@ def write_plots(
                 ax.set_xticks(range(1, len(data) + 1), list(data))
                 ax.set_ylabel(f"{label} [mm]")
                 ax.set_yscale("log")
+            for axis in (ax.xaxis, ax.yaxis):  # decade labels only: minor ones overlap on short log ranges
+                axis.set_minor_formatter(NullFormatter())
             ax.set_title(family, fontsize=9)
             ax.grid(True, alpha=0.3)
         fig.suptitle(f"{name}: {label}" + (" (whiskers p5-p95)" if kind == "box" else ""), fontsize=10)

@@ -9,8 +9,9 @@ back within ``fail_final_error_m`` -- is a record with ``failure = True`` and it
 exception out of the task.
 
 Record columns (SI units; the summary prints mm): ``row``, ``digest``, ``family``, ``controller``,
-``gains``, ``seed``, ``failure``, ``reason``, ``wall_s``, ``overrides`` (JSON), the fleet's worst
-vehicle (``max_xy_error_after_onset_m``, ``rms_xy_m``, ``final_xy_error_m``, ``settling_time_s``,
+``gains``, ``seed``, ``failure``, ``reason``, ``wall_s``, ``overrides`` (JSON), the worst quad -- the
+vehicles the position controller under test flies; a rover's own controller is the same in every row --
+(``max_xy_error_after_onset_m``, ``rms_xy_m``, ``final_xy_error_m``, ``settling_time_s``,
 ``tilt_cmd_variation_per_s``, ``thrust_variation_per_s``), ``formation_rms_offset_m``, and
 ``<vehicle>.<metric>`` for each vehicle.
 """
@@ -63,12 +64,15 @@ def _vehicle(v: dict[str, Any]) -> dict[str, float]:
     }
 
 
-def flatten_metrics(metrics: dict[str, Any]) -> dict[str, float]:
-    """One controller's metrics (autopilot.metrics) as flat columns: the worst vehicle, then each one."""
+def flatten_metrics(metrics: dict[str, Any], quads: set[str] | None = None) -> dict[str, float]:
+    """One controller's metrics (autopilot.metrics) as flat columns: the worst of the ``quads`` (the vehicles
+    the position controller flies; None or none of them: every vehicle), then each vehicle's own."""
     per = {name: _vehicle(v) for name, v in metrics["vehicles"].items()}
+    pooled = [m for name, m in per.items() if name in quads] if quads else []
+    pooled = pooled or list(per.values())
     out: dict[str, float] = {}
     for key in VEHICLE_METRICS:
-        values = [m[key] for m in per.values()]
+        values = [m[key] for m in pooled]
         out[key] = float("nan") if any(math.isnan(x) for x in values) else max(values)
     out["formation_rms_offset_m"] = _num(metrics["formation"]["rms_offset_error_m"])
     for name, m in per.items():
@@ -115,7 +119,7 @@ def run_task(task: Task) -> dict[str, Any]:
         gains = mission.resolve_gains("simulate")
         record.update(controller=controller, gains=gains, seed=mission.seed)
         delay_ms = float(options.get("delay_ms", 0.0))
-        results, _, _ = run_simulation(
+        results, runs, _ = run_simulation(
             mission,
             [controller],
             gains=gains,
@@ -126,7 +130,7 @@ def run_task(task: Task) -> dict[str, Any]:
             show_progress=False,
             compensate_delay=bool(options.get("compensate_delay")),
         )
-        flat = flatten_metrics(results[controller])
+        flat = flatten_metrics(results[controller], {tr.name for tr in runs[controller] if tr.kind == "quad"})
         record.update(flat)
         reason = _failure(flat, task.fail_final_error_m)
         record.update(failure=bool(reason), reason=reason)
