@@ -25,12 +25,12 @@ class PlantConfig:
     b_scale: float = field(default=1.75, metadata={"gt": 0.0, "le": 100.0})
     ground: bool = True  # quads rest on the ground at ground_down_m (the paper's model has none)
     ground_down_m: float = field(default=0.0, metadata={"ge": -1.0e4, "le": 1.0e4})  # NED down of the ground
-    # unknown payload (`formation simulate` only): the plant's mass x mass_scale, the loops keep the nominal;
-    # from mass_step_s on (None: never) x mass_step_scale instead -- a payload picked up or dropped in flight
-    mass_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0})
-    mass_step_s: float | None = field(default=None, metadata={"ge": 0.0})
-    mass_step_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0})
-
+    mass_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0, "doc": (
+        "unknown payload: the plant's mass x this, the controller keeps the nominal (simulate only; fly: SIM_MASS)")})
+    mass_step_s: float | None = field(default=None, metadata={"ge": 0.0, "unit": "s", "doc": (
+        "from this time the plant's mass is the nominal x mass_step_scale (none: never)")})
+    mass_step_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0, "doc": (
+        "the plant's mass after mass_step_s, x the nominal (simulate only)")})
 
 @dataclass(frozen=True)
 class GustConfig:
