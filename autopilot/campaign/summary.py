@@ -139,10 +139,10 @@ def write_plots(
     label = METRICS[column][0]
     families = sorted(by_family)
     files = []
-    cols = min(3, len(families))
-    rows = -(-len(families) // cols)
+    n_cols = min(3, len(families))
+    n_rows = -(-len(families) // n_cols)
     for kind in ("cdf", "box"):
-        fig, axes = plt.subplots(rows, cols, figsize=(3.8 * cols + 0.4, 3.2 * rows + 0.6), squeeze=False)
+        fig, axes = plt.subplots(n_rows, n_cols, figsize=(3.8 * n_cols + 0.4, 3.2 * n_rows + 0.6), squeeze=False)
         for ax in axes.flat[len(families) :]:
             ax.set_visible(False)
         for ax, family in zip(axes.flat, families, strict=False):
