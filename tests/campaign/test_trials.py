@@ -30,3 +30,15 @@ def test_unknown_payload_and_mass_step():
     # a step back to the nominal mass of a heavy start: after it, the plant is the nominal one again
     back = _run("plant.mass_scale=1.5", "plant.mass_step_s=2.0", "plant.mass_step_scale=1.0")
     assert np.array_equal(back[: at + 1], heavy[: at + 1]) and not np.array_equal(back, heavy)
+
+
+TRIALS = sorted(p for p in (SMOKE.parent).glob("*.toml") if "[[scenarios]]" not in p.read_text())
+
+
+@pytest.mark.timeout(60)
+@pytest.mark.parametrize("path", TRIALS, ids=lambda p: p.stem)
+def test_trial_mission_passes_mission_check(path, capsys):
+    from autopilot.cli import main
+
+    assert main(["mission", "check", str(path)]) == 0
+    assert f"{path}: ok" in capsys.readouterr().out
