@@ -112,7 +112,7 @@ def run_campaign(
     try:
         if todo:
             with dask_client(scheduler, n_workers, memory_limit) as client:
-                used_workers = len(client.scheduler_info()["workers"])
+                used_workers = len(client.nthreads())
                 wall = _submit_all(
                     client, as_completed, todo, tables, campaign, batch, store, done, console, show_progress, len(rows)
                 )
