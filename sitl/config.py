@@ -58,6 +58,12 @@ class PlantConfig:
     ground_down_m: float = field(default=0.0, metadata={"ge": -1.0e4, "le": 1.0e4})  # NED down of the ground
     profile: PlantProfile = "paper"  # "paper": eqs (1)-(6) as published; "realistic": docs/realism.md
     realistic: RealisticConfig = field(default_factory=RealisticConfig)
+    mass_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0, "doc": (
+        "unknown payload: the plant's mass x this, the controller keeps the nominal (simulate only; fly: SIM_MASS)")})
+    mass_step_s: float | None = field(default=None, metadata={"ge": 0.0, "unit": "s", "doc": (
+        "from this time the plant's mass is the nominal x mass_step_scale (none: never)")})
+    mass_step_scale: float = field(default=1.0, metadata={"gt": 0.0, "le": 10.0, "doc": (
+        "the plant's mass after mass_step_s, x the nominal (simulate only)")})
 
 
 @dataclass(frozen=True)
