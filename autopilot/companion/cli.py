@@ -35,6 +35,7 @@ from autopilot.mission import Mission, load_mission
 from autopilot.output_dir import run_dir
 from autopilot.report import print_report, write_metrics
 from autopilot.run_report import json_safe, run_metrics, write_run
+from autopilot.units import label
 from link import COMPANION
 from link.signing import KEY_FILE_ENV, SigningKeyError, read_key_file
 
@@ -366,11 +367,12 @@ def _ms(value: float | None) -> str:
 def _link_table(links: dict[str, dict]) -> Table:
     """One row per vehicle: status, telemetry age, round trip, loss, messages."""
     table = Table(title="link")
-    for column in ("vehicle", "status", "telemetry age [ms]", "rtt [ms]", "loss", "messages"):
+    for column in ("vehicle", "status", label("telemetry age", "ms"), label("rtt", "ms"), label("loss", "%"),
+                   "messages"):
         table.add_column(column, justify="left" if column in ("vehicle", "status") else "right")
     for name, link in links.items():
         table.add_row(name, link["status"], _ms(link["telemetry_age_ms"]), _ms(link["round_trip_ms"]),
-                      f"{link['loss_ratio']:.1%}", str(link["rx_messages"]))
+                      f"{link['loss_ratio'] * 100:.1f}", str(link["rx_messages"]))
     return table
 
 

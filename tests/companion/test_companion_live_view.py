@@ -85,3 +85,16 @@ def test_the_live_error_compares_the_sample_with_the_reference_at_the_samples_ti
     naive = float(np.hypot(*(meas[0, M_POS:M_POS + 2] - ref[0, REF_POS:REF_POS + 2])))
     assert naive > 0.07  # v·age = 80 mm: what the old live view showed
     assert error < 1e-4  # third-order remainder: r·ω³·age³/6 ≈ 5e-6 m
+
+
+def test_fly_s_link_table_renders_its_units() -> None:
+    from autopilot.companion.cli import _link_table
+
+    links = {"leader": {"status": "done", "telemetry_age_ms": 1.4, "round_trip_ms": 2.0, "loss_ratio": 0.012,
+                        "rx_messages": 100}}
+    console = Console(record=True, width=200)
+    console.print(_link_table(links))
+    text = console.export_text()
+    for unit_label in ("telemetry age [ms]", "rtt [ms]", "loss [%]"):
+        assert unit_label in text, text
+    assert "1.2" in text  # the loss in percent
