@@ -10,6 +10,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from autopilot.units import label
+
 from .control.registry import controller_names
 
 TARGETS = {
@@ -72,7 +74,8 @@ def run_simulate(args: argparse.Namespace) -> int:
     n_vehicles = len(mission.vehicles)
     table = Table(title=f"formation simulate: {mission.name}, {mission.duration_s:g} s, {n_vehicles} vehicles, "
                         "1 kHz plant")
-    for col in ("controller", "loop rate [Hz]", "wall [s]", "real-time factor", "us per physics step"):
+    columns = ("controller", "loop rate [Hz]", label("wall", "s"), "real-time factor", label("per physics step", "µs"))
+    for col in columns:
         table.add_column(col, justify="right")
     for c in controllers:
         for rate in rates:

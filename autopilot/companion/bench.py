@@ -29,6 +29,7 @@ from rich.table import Table
 
 from autopilot.errors import UserError
 from autopilot.mission import parse_mission
+from autopilot.units import label as unit_label
 
 from .clock import RealTimeClock
 from .runner import Companion, FlyOptions, LoopTiming
@@ -111,8 +112,8 @@ async def measure(n: int, rate_hz: float, seconds: float, work_dir: Path) -> Run
 
 def jitter_table(runs: list[Run]) -> Table:
     table = Table(title="companion loop over MAVLink (bundled SITL in a child process, real time)")
-    for column in ("run", "quantity [us]", "p50", "p99", "max"):
-        table.add_column(column, justify="left" if column in ("run", "quantity [us]") else "right")
+    for column in ("run", unit_label("quantity", "µs"), "p50", "p99", "max"):
+        table.add_column(column, justify="left" if column in ("run", unit_label("quantity", "µs")) else "right")
     for run in runs:
         t = run.timing
         rows = (("control step", run.micros(t.step)), ("whole tick", run.micros(t.tick)),
@@ -128,7 +129,8 @@ def jitter_table(runs: list[Run]) -> Table:
 def scaling_table(runs: list[Run], rate_hz: float) -> Table:
     period_us = 1e6 / rate_hz
     table = Table(title=f"vehicles one process holds at {rate_hz:g} Hz (p99 period error <= {SCALE_LIMIT:.0%})")
-    for column in ("vehicles", "tick p99 [us]", "|period - T| p99 [us]", "of the period", "holds"):
+    columns = ("vehicles", unit_label("tick p99", "µs"), unit_label("|period - T| p99", "µs"), "of the period", "holds")
+    for column in columns:
         table.add_column(column, justify="right")
     for run in runs:
         p99 = run.period_error[1]
