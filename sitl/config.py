@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from autopilot.control.params import GainSet, QuadParams, ThrustLimits
+from autopilot.control.rate_loop import OnboardAttitudeGains
 from autopilot.control.rotation import Vector3
 
 VehicleKind = Literal["quad", "rover"]
@@ -46,6 +47,7 @@ class RealisticConfig:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mean wind; turbulence: [disturbance.gust]
     turbulence_altitude_m: float = field(default=10.0, metadata={"ge": 1.0, "le": 300.0})  # Dryden low-altitude
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    onboard: OnboardAttitudeGains = field(default_factory=OnboardAttitudeGains)  # attitude loop, docs/realism.md
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,9 @@ from autopilot.control._jit import jit
 from autopilot.control.attitude import attitude_smc
 from autopilot.control.params import QUAD_ROTOR_MAX
 
+from .onboard import realistic_onboard_step
 from .physics import ACT_OMEGA_R, Q_EUL, Q_POS, Q_RATE, mix, quad_step, rover_step
-from .rigid_body import is_realistic, realistic_onboard_step
+from .rigid_body import is_realistic
 
 
 @jit

@@ -28,7 +28,6 @@ from collections.abc import Callable
 import numpy as np
 
 from autopilot.control._jit import jit
-from autopilot.control.attitude import attitude_smc
 from autopilot.control.params import (
     QUAD_ARM,
     QUAD_B1,
@@ -42,9 +41,10 @@ from autopilot.control.params import (
     QUAD_YAW_MOMENT,
     QuadParams,
 )
+from autopilot.control.rate_loop import ONB_N, OS_N
 
 from .config import GustConfig, RealisticConfig
-from .physics import ACT_MOMENT, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, mix
+from .physics import ACT_MOMENT, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL
 from .turbulence import TS_N, TURB_N, dryden_init, dryden_params, dryden_step, low_altitude_scales
 
 PROFILE_PAPER = 0.0
@@ -65,7 +65,8 @@ RP_WIND = 12  # 3: mean wind NED
 RP_SEED = 15  # the vehicle's turbulence stream
 RP_TURB_ON = 16
 RP_TURB = 17  # TURB_N entries (sitl.turbulence)
-RP_N = RP_TURB + TURB_N
+RP_ONBOARD = RP_TURB + TURB_N  # ONB_N: the onboard attitude loop's gains (autopilot.control.rate_loop)
+RP_N = RP_ONBOARD + ONB_N
 
 # Realistic state row, after the Q_N paper entries.
 X_INIT = Q_N
@@ -81,7 +82,9 @@ X_WIND = X_TURB + TS_N  # 3: wind at the vehicle now (mean + turbulence), NED
 X_COUNT = X_WIND + 3  # physics steps since the start (the turbulence counter)
 X_WORK = X_COUNT + 1  # 5 x RB_N scratch, then 4 + 4 + 3 more
 X_GUST = X_WORK + 5 * RB_N + 8  # 3: the turbulence of the last update, held
-X_N = X_WORK + 5 * RB_N + 11
+X_ONBOARD = X_WORK + 5 * RB_N + 11  # OS_N: the onboard rate loop's state (autopilot.control.rate_loop)
+X_ONBOARD_SCRATCH = X_ONBOARD + OS_N  # 6: its rate setpoint and the nominal inertia
+X_N = X_ONBOARD_SCRATCH + 6
 # Physics steps per turbulence update (held between): Dryden's bandwidth V / L is ~0.1 rad/s, so
 # 100 Hz resolves it with room to spare and saves most of the noise generation.
 TURB_EVERY = 10
@@ -115,6 +118,7 @@ def realistic_vector(
         sigmas, lengths = low_altitude_scales(gust.sigma_mps, gust.length_scale_m, cfg.turbulence_altitude_m)
         r[RP_TURB_ON] = 1.0
         r[RP_TURB : RP_TURB + TURB_N] = dryden_params(sigmas, lengths, gust.airspeed_mps, TURB_EVERY * dt)
+    r[RP_ONBOARD : RP_ONBOARD + ONB_N] = cfg.onboard.pack()
     return out
 
 
@@ -392,79 +396,3 @@ def realistic_step(x, act, plant, dist, ground_down, dt):
     grounded = _ground_contact(x, ground_down)
     _write_view(x)
     return grounded
-
-
-@jit
-def euler_to_body_moment(x, nominal, moment):
-    """The onboard layer between the Euler-angle SMC and the mixer: its demand as a body moment.
-
-    The attitude SMC is designed on (4)-(6), where Euler accelerations are ``b_i M_i``.  On a rigid
-    body the Euler angles are not body axes, so the vehicle turns the demanded Euler accelerations
-    into body accelerations (``w' = J(eta) eta'' + J'(eta, eta') eta'``) and the body moment
-    ``I w' + w x I w`` with the nominal inertia (a computed-torque step, as geometric attitude
-    controllers carry ``w x I w``).  Without it the kinematic coupling of pitch into heading at
-    tilt overwhelms the small yaw authority of the rotors.
-    """
-    phi = x[Q_EUL]
-    theta = x[Q_EUL + 1]
-    d_phi, d_theta, d_psi = x[Q_RATE], x[Q_RATE + 1], x[Q_RATE + 2]
-    sr, cr = math.sin(phi), math.cos(phi)
-    sp, cp = math.sin(theta), math.cos(theta)
-    a_phi = nominal[QUAD_B1] * moment[0]
-    a_theta = nominal[QUAD_B2] * moment[1]
-    a_psi = nominal[QUAD_B3] * moment[2]
-    dp = a_phi - sp * a_psi - cp * d_theta * d_psi
-    dq = cr * a_theta - sr * d_phi * d_theta + sr * cp * a_psi + cr * cp * d_phi * d_psi - sr * sp * d_theta * d_psi
-    dr = -sr * a_theta - cr * d_phi * d_theta + cr * cp * a_psi - sr * cp * d_phi * d_psi - cr * sp * d_theta * d_psi
-    s = x[X_RB : X_RB + RB_N]
-    p, q, r = s[RB_OMEGA], s[RB_OMEGA + 1], s[RB_OMEGA + 2]
-    ix, iy, iz = 1.0 / nominal[QUAD_B1], 1.0 / nominal[QUAD_B2], 1.0 / nominal[QUAD_B3]
-    moment[0] = ix * dp + (iz - iy) * q * r
-    moment[1] = iy * dq + (ix - iz) * r * p
-    moment[2] = iz * dr + (iy - ix) * p * q
-
-
-@jit
-def realistic_onboard_step(
-    x,
-    act,
-    plant,
-    nominal,
-    dist,
-    ground_down,
-    sp_euler,
-    sp_rate,
-    thrust,
-    attitude_on,
-    att_gains,
-    att_state,
-    dt,
-    freeze_on_ground,
-    sp_acc,
-    moment,
-):
-    """``sitl.plant.quad_onboard_step`` for a realistic plant row: attitude SMC, mixer, rotors, rigid body."""
-    if x[X_INIT] == 0.0:
-        _init_from_view(x, plant, ground_down)
-    for i in range(3):
-        sp_acc[i] = 0.0
-        moment[i] = 0.0
-    if attitude_on:
-        adapt = not (freeze_on_ground and x[Q_POS + 2] >= ground_down)
-        attitude_smc(
-            x[Q_EUL : Q_EUL + 3],
-            x[Q_RATE : Q_RATE + 3],
-            act[ACT_OMEGA_R],
-            sp_euler,
-            sp_rate,
-            sp_acc,
-            att_state,
-            att_gains,
-            nominal,
-            dt,
-            adapt,
-            moment,
-        )
-        euler_to_body_moment(x, nominal, moment)
-    mix(thrust * 4.0 * plant[QUAD_ROTOR_MAX], moment, plant, act)
-    return realistic_step(x, act, plant, dist, ground_down, dt)
