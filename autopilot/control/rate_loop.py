@@ -63,13 +63,13 @@ class OnboardAttitudeGains:
 
     law: Literal["cascade", "smc"] = "cascade"  # "smc": the attitude SMC of [gains.attitude] (rotor lag ignored)
     tilt_p: float = field(default=20.0, metadata={"gt": 0.0, "le": 1000.0, "unit": "1/s"})  # roll/pitch attitude P
-    yaw_p: float = field(default=6.0, metadata={"gt": 0.0, "le": 1000.0, "unit": "1/s"})  # yaw attitude P
+    yaw_p: float = field(default=10.0, metadata={"gt": 0.0, "le": 1000.0, "unit": "1/s"})  # yaw attitude P
     tilt_i: float = field(default=0.0, metadata={"ge": 0.0, "le": 1.0e4, "unit": "1/s²"})  # roll/pitch attitude I
     yaw_i: float = field(default=3.0, metadata={"ge": 0.0, "le": 1.0e4, "unit": "1/s²"})  # yaw attitude I
     attitude_integrator_limit: float = field(default=1.5, metadata={"ge": 0.0, "le": 100.0, "unit": "rad/s"})  # bound
     tilt_rate_p: float = field(default=80.0, metadata={"gt": 0.0, "le": 1.0e4, "unit": "1/s"})  # roll/pitch rate P
     tilt_rate_i: float = field(default=20.0, metadata={"ge": 0.0, "le": 1.0e5, "unit": "1/s²"})  # roll/pitch rate I
-    yaw_rate_p: float = field(default=30.0, metadata={"gt": 0.0, "le": 1.0e4, "unit": "1/s"})  # yaw rate P
+    yaw_rate_p: float = field(default=40.0, metadata={"gt": 0.0, "le": 1.0e4, "unit": "1/s"})  # yaw rate P
     yaw_rate_i: float = field(default=5.0, metadata={"ge": 0.0, "le": 1.0e5, "unit": "1/s²"})  # yaw rate I
     rate_lead_s: float = field(default=0.03, metadata={"ge": 0.0, "le": 1.0})  # rate D / rate P: the design rotor lag
     rate_max_radps: float = field(default=3.8, metadata={"gt": 0.0, "le": 100.0})  # PX4 MC_ROLLRATE_MAX 220 deg/s
