@@ -13,7 +13,8 @@ so ``formation simulate`` figures are the same as before the kernel froze.
 
 Profiles: a plant row of ``QUAD_N`` entries is the paper's model; a longer one with
 ``rigid_body.RP_PROFILE`` set is the realistic rigid body (``sitl.rigid_body``): the same
-compiled step serves both, chosen per vehicle by its row.
+compiled step serves both, chosen per vehicle by its row.  The realistic row also carries its
+onboard attitude law (``sitl.onboard``: the cascade designed for the rotor lag, or the SMC).
 """
 
 from __future__ import annotations

@@ -10,7 +10,9 @@ step from the rigid body, so whatever reads a state row (measurements, logs, tel
 contact) works unchanged.  Then: an init flag (0: the rigid body is set from the Euler view on
 the first step, so callers place a vehicle as they place a paper one), the rigid body ``X_RB``
 (position, velocity, quaternion w x y z body FRD -> NED, body rates), the four rotor thrusts, the
-Dryden state, the current wind and a step counter, and RK4 scratch.
+Dryden state, the current wind and a step counter, RK4 scratch, and the onboard attitude
+loop's state (``X_ONBOARD``, ``sitl.onboard``).  The plant row's ``RP_ONBOARD`` entries are that
+loop's gains (``[plant.realistic.onboard]``).
 
 Model (docs/realism.md): ``m v' = m g e3 + R (0, 0, -sum T_i) - m R D R^T v_air
 - 1/2 rho CdA |v_air| v_air + m a_d`` with ``v_air = v - wind`` and ``D = diag(k_xy, k_xy, k_z)``
