@@ -22,11 +22,12 @@ from autopilot.control.rate_loop import (
     ONB_LAW,
     OS_N,
     attitude_rate_setpoint,
+    note_saturation,
     rate_pid_moment,
     reset_rate_state,
 )
 
-from .physics import ACT_OMEGA_R, Q_EUL, Q_POS, Q_RATE, mix
+from .physics import ACT_MOMENT, ACT_OMEGA_R, Q_EUL, Q_POS, Q_RATE, mix
 from .rigid_body import (
     RB_N,
     RB_OMEGA,
@@ -129,4 +130,6 @@ def realistic_onboard_step(
     else:
         reset_rate_state(x[X_ONBOARD : X_ONBOARD + OS_N])
     mix(thrust * 4.0 * plant[QUAD_ROTOR_MAX], moment, plant, act)
+    if attitude_on:
+        note_saturation(moment, act[ACT_MOMENT : ACT_MOMENT + 3], x[X_ONBOARD : X_ONBOARD + OS_N])
     return realistic_step(x, act, plant, dist, ground_down, dt)

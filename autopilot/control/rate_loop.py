@@ -51,7 +51,8 @@ OS_PREV_RATE = 3  # 3: the previous w - d w_sp (d: ONB_D_SETPOINT)
 OS_DRATE = 6  # 3: its filtered derivative
 OS_PRIMED = 9  # 0 until the first step has stored a rate
 OS_ATT_INTEGRAL = 10  # 3: attitude integrator, rad/s
-OS_N = 13
+OS_SATURATED = 13  # 3: +1 / -1 where the mixer clipped the last moment up / down (PX4's saturation status)
+OS_N = 16
 
 
 @dataclass(frozen=True)
@@ -160,7 +161,7 @@ def attitude_rate_setpoint(q, sp_euler, sp_euler_rate, gains, state, dt, integra
     for i in range(3):
         err = sign * (e1 if i == 0 else (e2 if i == 1 else e3))
         out_rate[i] += state[OS_ATT_INTEGRAL + i]
-        if integrate:
+        if integrate and err * state[OS_SATURATED + i] <= 0.0:
             v = state[OS_ATT_INTEGRAL + i] + gains[ONB_ATT_I + i] * err * dt
             state[OS_ATT_INTEGRAL + i] = min(max(v, -i_lim), i_lim)
         lim = gains[ONB_RATE_MAX + i]
@@ -187,7 +188,7 @@ def rate_pid_moment(omega, rate_sp, inertia, gains, state, dt, integrate, out_mo
         state[OS_PREV_RATE + i] = y
         err = rate_sp[i] - omega[i]
         a = gains[ONB_RATE_P + i] * err + state[OS_INTEGRAL + i] - gains[ONB_RATE_D + i] * state[OS_DRATE + i]
-        if integrate:
+        if integrate and err * state[OS_SATURATED + i] <= 0.0:  # no wind-up into a clipped moment
             v = state[OS_INTEGRAL + i] + gains[ONB_RATE_I + i] * err * dt
             state[OS_INTEGRAL + i] = min(max(v, -lim), lim)
         if i == 0:
@@ -202,6 +203,15 @@ def rate_pid_moment(omega, rate_sp, inertia, gains, state, dt, integrate, out_mo
     out_moment[0] = ix * acc0 + (iz - iy) * q * r
     out_moment[1] = iy * acc1 + (ix - iz) * r * p
     out_moment[2] = iz * acc2 + (iy - ix) * p * q
+
+
+@jit
+def note_saturation(commanded, realised, state):
+    """Record per axis whether the mixer clipped the commanded moment (its direction), for the anti-wind-up."""
+    for i in range(3):
+        d = commanded[i] - realised[i]
+        tol = 1e-9 * (1.0 + abs(commanded[i]))
+        state[OS_SATURATED + i] = 1.0 if d > tol else (-1.0 if d < -tol else 0.0)
 
 
 @jit

@@ -55,10 +55,13 @@ def _roll_step(amp: float, tau: float = 0.03, b_scale: float = 1.0, onboard: Onb
     return out
 
 
-@pytest.mark.parametrize("b_scale", [1.0, 1.75])
-def test_roll_step_settles_without_overshoot(b_scale: float) -> None:
+# (rotor tau, true/nominal inertia ratio): the design point, the paper's uncertainty, and the
+# margins' corners (tau 12.5-50 ms, the gain 0.7 x 1 to 1.3 x 1.75).
+@pytest.mark.parametrize(("tau", "b_scale"), [(0.03, 1.0), (0.03, 1.75), (0.0125, 0.7), (0.05, 0.7), (0.0125, 2.275),
+                                              (0.05, 2.275)])
+def test_roll_step_settles_without_overshoot(tau: float, b_scale: float) -> None:
     amp = 0.1  # small enough that the rate limit (3.8 rad/s) does not act: k_att amp = 2 rad/s
-    y = _roll_step(amp, b_scale=b_scale)
+    y = _roll_step(amp, tau=tau, b_scale=b_scale)
     assert y.max() <= 1.03 * amp, y.max()  # critically damped by design; 3 % for the filter and sampling
     settled = np.flatnonzero(np.abs(y - amp) > 0.02 * amp)
     assert settled.size and (settled[-1] + 1) * DT < 0.30, (settled[-1] + 1) * DT
