@@ -13,7 +13,8 @@ so ``formation simulate`` figures are the same as before the kernel froze.
 
 Profiles: a plant row of ``QUAD_N`` entries is the paper's model; a longer one with
 ``rigid_body.RP_PROFILE`` set is the realistic rigid body (``sitl.rigid_body``): the same
-compiled step serves both, chosen per vehicle by its row.
+compiled step serves both, chosen per vehicle by its row.  The realistic row also carries its
+onboard attitude law (``sitl.onboard``: the cascade designed for the rotor lag, or the SMC).
 """
 
 from __future__ import annotations
@@ -22,8 +23,9 @@ from autopilot.control._jit import jit
 from autopilot.control.attitude import attitude_smc
 from autopilot.control.params import QUAD_ROTOR_MAX
 
+from .onboard import realistic_onboard_step
 from .physics import ACT_OMEGA_R, Q_EUL, Q_POS, Q_RATE, mix, quad_step, rover_step
-from .rigid_body import is_realistic, realistic_onboard_step
+from .rigid_body import is_realistic
 
 
 @jit
