@@ -11,20 +11,24 @@ from dataclasses import replace
 from typing import Any
 
 from sitl.clock import WallClock
-from sitl.config import VehicleSpec
+from sitl.config import FIRMWARES, VehicleSpec
 from sitl.server import SitlConfig, SitlServer
 
 from .mission import Mission, start_positions
 
 
-def vehicle_specs(mission: Mission) -> list[VehicleSpec]:
-    """The mission's vehicles in leader-first order, at their start positions.
+def vehicle_specs(mission: Mission, firmware: str = "px4") -> list[VehicleSpec]:
+    """The mission's vehicles in leader-first order, at their start positions, answering as ``firmware``.
 
+    ``firmware`` "px4" or "ardupilot" (``sitl.ardupilot``: ArduCopter / ArduRover).
     Airframe, gains and limits are left to the ``SitlConfig`` (``sitl_config``), so a caller can
     override them for every vehicle at once.
     """
     starts = start_positions(mission)
-    return [VehicleSpec(v.name, v.type, starts[v.name][0], starts[v.name][1]) for v in mission.ordered_vehicles()]
+    if firmware not in FIRMWARES:
+        raise ValueError(f"firmware: expected one of {', '.join(FIRMWARES)}, got {firmware!r}")
+    return [VehicleSpec(v.name, v.type, starts[v.name][0], starts[v.name][1], firmware=firmware)
+            for v in mission.ordered_vehicles()]
 
 
 def sitl_config(mission: Mission, **overrides: Any) -> SitlConfig:

@@ -21,7 +21,7 @@ from rich.table import Table
 
 from .access import Peer, parse_peer
 from .clock import ClockMode, NetworkLockstep, RealTime
-from .config import VehicleSpec, parse_vehicle_spec
+from .config import FIRMWARES, VehicleSpec, parse_vehicle_spec
 from .faults import Faults, LinkFaults
 from .server import Ports, SitlConfig, SitlServer
 from .signing import SigningKeyError, read_key_file
@@ -43,6 +43,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("mission", nargs="?", help="mission file (TOML) whose vehicles to emulate")
     parser.add_argument("--vehicle", action="append", default=[], metavar="KIND:NAME",
                         help="emulate quad:NAME or rover:NAME instead of a mission's vehicles (repeatable)")
+    parser.add_argument("--firmware", choices=FIRMWARES, default="px4",
+                        help="the autopilot the vehicles answer as (default px4; ardupilot: ArduCopter/ArduRover)")
     parser.add_argument("--speedup", type=float, default=1.0, help="real-time factor (default 1)")
     parser.add_argument("--lockstep", action="store_true",
                         help="network lockstep: time advances one frame per setpoint round (docs/sitl.md)")
@@ -138,6 +140,7 @@ def build_server(args: argparse.Namespace, resolve_mission: MissionResolver | No
         if duplicates:
             raise UsageError(f"--vehicle: vehicle name {duplicates[0]!r} is used twice")
         config = SitlConfig()
+    specs = [replace(s, firmware=getattr(args, "firmware", "px4")) for s in specs]
     _check_port("--base-port", args.base_port, len(specs), allow_zero=True)
     _check_port("--local-base-port", args.local_base_port, len(specs), allow_zero=True)
     seed = args.seed if args.seed is not None else config.seed
@@ -154,14 +157,14 @@ def print_vehicles(server: SitlServer, console: Console) -> None:
              else f"real time x{mode.speedup:g}" if isinstance(mode, RealTime) else "lockstep")
     title = f"SITL: {len(server.vehicles)} vehicle(s), {clock}, listening on {server.config.ports.bind_host}"
     table = Table(title=title)
-    for column in ("vehicle", "type", "sysid", "port", "sends to", "companion URL"):
+    for column in ("vehicle", "type", "firmware", "sysid", "port", "sends to", "companion URL"):
         table.add_column(column, overflow="fold")
     for v in server.vehicles:
         if v.remote is None:
-            table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), "its first peer", "-")
+            table.add_row(v.name, v.spec.kind, v.spec.firmware, str(v.sysid), str(v.local_port), "its first peer", "-")
         else:
             host, port = v.remote
-            table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), f"{host}:{port}",
+            table.add_row(v.name, v.spec.kind, v.spec.firmware, str(v.sysid), str(v.local_port), f"{host}:{port}",
                           f"udpin://0.0.0.0:{port}")
     console.print(table)
     config = server.config

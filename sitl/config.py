@@ -86,6 +86,9 @@ class DisturbanceConfig:
     gust: GustConfig | None = None
 
 
+FIRMWARES = ("px4", "ardupilot")  # VehicleSpec.firmware: the personality (docs/sitl.md)
+
+
 @dataclass(frozen=True)
 class VehicleSpec:
     """One emulated vehicle; ``airframe``/``gains``/``limits`` None: the server's (``SitlConfig``)."""
@@ -97,6 +100,7 @@ class VehicleSpec:
     airframe: QuadParams | None = None
     gains: GainSet | None = None
     limits: ThrustLimits | None = None
+    firmware: str = "px4"  # the personality: "px4" or "ardupilot" (sitl.ardupilot)
 
 
 def parse_vehicle_spec(text: str) -> VehicleSpec:

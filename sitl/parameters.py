@@ -29,6 +29,8 @@ class ParamSpec:
     maximum: float
     description: str
 
+    bytewise = True  # INT32 travels bytewise (PX4); False: as a float cast (ArduPilot, sitl.ardupilot.params)
+
     def __post_init__(self) -> None:
         if len(self.name) > 16:
             raise ValueError(f"parameter name {self.name!r} is longer than 16 characters")
@@ -54,12 +56,14 @@ def _float_bits_as_int(value: float) -> int:
 
 
 def encode_wire(spec: ParamSpec, value: float) -> float:
-    """PARAM_VALUE.param_value for ``value`` of ``spec`` (INT32 bytewise)."""
-    return _int_bits_as_float(int(value)) if spec.type == "int" else float(value)
+    """PARAM_VALUE.param_value for ``value`` of ``spec`` (INT32 bytewise, or cast for ``bytewise`` False)."""
+    return _int_bits_as_float(int(value)) if spec.type == "int" and spec.bytewise else float(value)
 
 
 def decode_wire(spec: ParamSpec, wire_value: float, wire_type: int) -> float | None:
     """The value a PARAM_SET carries for ``spec``, or None when it cannot be one (type mismatch)."""
+    if not spec.bytewise:  # ArduPilot: every type as a float cast
+        return float(wire_value)
     if wire_type == mavlink.MAV_PARAM_TYPE_INT32:
         if spec.type != "int":
             return None

@@ -33,6 +33,7 @@ from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimit
 
 from . import rigid_body
 from .access import Access, Peer
+from .ardupilot.firmware import ArduPilotFirmware
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
 from .config import DisturbanceConfig, PlantConfig, VehicleSpec, parse_vehicle_spec  # noqa: F401 (re-exported)
@@ -188,7 +189,8 @@ class SitlServer:
             battery = Battery(ROVER_BATTERY)
         endpoint = UdpEndpoint(cfg.ports.local(index), cfg.ports.remote(index), self.clock, cfg.faults,
                                f"{cfg.seed}:{index}")
-        firmware = Firmware(identity, model, params, self.clock, endpoint, battery, cfg.origin, cfg.disturbance)
+        personality = ArduPilotFirmware if spec.firmware == "ardupilot" else Firmware  # docs/sitl.md
+        firmware = personality(identity, model, params, self.clock, endpoint, battery, cfg.origin, cfg.disturbance)
         firmware.access = Access(cfg.allow)
         gcs = None
         if cfg.ports.gcs:

@@ -190,6 +190,10 @@ class BundledVehicles:
                 subscription.unsubscribe()
 
 
+# ArduCopter parameters the companion needs (docs/real-vehicles.md, the ArduPilot checklist).
+ARDUPILOT_SETUP = {"GUID_OPTIONS": 8, "GUID_TIMEOUT": 1.0}
+
+
 def sitl_tick_s(rate_hz: float) -> float:
     """2 ms ticks when the loop period is a whole number of them, else 1 ms."""
     period_ms = 1000.0 / rate_hz
@@ -201,14 +205,14 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
                            lockstep: bool = False, speedup: float = 1.0, latency_s: float = 0.0,
                            loss: float = 0.0, jitter_s: float = 0.0, duplicate: float = 0.0, reorder: float = 0.0,
                            seed: int | None = None, signing_key: bytes | None = None,
-                           identity: Identity = COMPANION) -> AsyncIterator[BundledVehicles]:
+                           identity: Identity = COMPANION, firmware: str = "px4") -> AsyncIterator[BundledVehicles]:
     """The mission's vehicles on the bundled SITL, with connections (and .tlogs in ``out_dir``).
 
     The link faults (``sitl.faults``, both directions) draw from ``seed`` (None: the mission's).
     The vehicles obey only the companion's ``identity`` (and ``QGC_PEER``); with ``signing_key`` both
     sides sign everything and accept only signed packets (``link.signing``, ``sitl.signing``).
     """
-    specs = vehicle_specs(mission)
+    specs = vehicle_specs(mission, firmware)  # "ardupilot": set up as docs/real-vehicles.md's checklist asks
     faults = LinkFaults.both(Faults(loss=loss, latency_s=latency_s, jitter_s=jitter_s, duplicate=duplicate,
                                     reorder=reorder))
     overrides = {} if seed is None else {"seed": seed}
@@ -221,6 +225,9 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
             ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK),
             signing_key=signing_key, allow=((identity.system_id, identity.component_id), QGC_PEER), **overrides)
         server = SitlServer(specs, config)
+        for v in server.vehicles if firmware == "ardupilot" else ():
+            for name, value in ARDUPILOT_SETUP.items() if v.spec.kind == "quad" else ():
+                v.firmware.params.set(name, value)
         clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)
         async with contextlib.AsyncExitStack() as stack:
             try:

@@ -62,6 +62,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="vehicle NAME's autopilot at URL[#SYSID] (repeatable; default: the mission's url, "
                         "else the bundled SITL)")
     p.add_argument("--speedup", type=float, default=1.0, metavar="N", help="bundled SITL: N x real time")
+    p.add_argument("--sitl-firmware", choices=["px4", "ardupilot"], default="px4",
+                   help="bundled SITL: the vehicles answer as PX4 (default) or ArduCopter/ArduRover")
     p.add_argument("--lockstep", action="store_true",
                    help="bundled SITL: simulation time follows the loop (as fast as the CPU allows, repeatable)")
     p.add_argument("--link-latency-ms", type=float, default=0.0, metavar="MS",
@@ -101,6 +103,7 @@ class BundledSettings:
     duplicate: float = 0.0
     reorder: float = 0.0
     seed: int | None = None  # of the link faults (None: the mission's)
+    firmware: str = "px4"  # the bundled vehicles' personality (--sitl-firmware, docs/sitl.md)
 
     @property
     def label(self) -> str:
@@ -140,7 +143,7 @@ def _check(args: argparse.Namespace, endpoints: dict[str, Endpoint]) -> BundledS
             raise UserError(f"{flag}: expected a probability in [0, {high}, got {p:g}")
     bundled = BundledSettings(args.lockstep, args.speedup, args.link_latency_ms / 1000.0, args.link_loss,
                               jitter_s=args.link_jitter_ms / 1000.0, duplicate=args.link_duplicate,
-                              reorder=args.link_reorder, seed=args.seed)
+                              reorder=args.link_reorder, seed=args.seed, firmware=args.sitl_firmware)
     if endpoints:
         given = [flag for flag, on in (("--lockstep", args.lockstep), ("--speedup", args.speedup != 1.0),
                                        ("--link-latency-ms", args.link_latency_ms > 0.0),
@@ -280,6 +283,7 @@ async def _vehicles(mission: Mission, options: FlyOptions, endpoints: dict[str, 
                                 lockstep=bundled.lockstep, speedup=bundled.speedup, latency_s=bundled.latency_s,
                                 loss=bundled.loss, jitter_s=bundled.jitter_s, duplicate=bundled.duplicate,
                                 reorder=bundled.reorder, seed=bundled.seed, signing_key=signing_key,
+                                firmware=bundled.firmware,
                                 identity=options.identity) as sitl:
         flight.tlogs = _tlog_paths(out, sitl.targets)
         yield sitl.companion(mission, options)
