@@ -30,13 +30,14 @@ from ..config import DisturbanceConfig
 from ..endpoint import UdpEndpoint
 from ..firmware import FORCE_MAGIC, Firmware, Identity
 from ..modes import Mode
+from ..navigator import Speeds
 from ..parameters import ParamTable
 from ..setpoints import AttitudeSetpoint, BodyRateSetpoint, DriveSetpoint, PositionSetpoint
 from ..telemetry import GeoOrigin, build_system_time
 from ..vehicle_model import QuadModel, RoverModel
 from .guided import CopterGuided
 from .modes import COPTER_BOOT_MODE, COPTER_NOT_ARMABLE, ROVER_BOOT_MODE, Behaviour, base_mode, mode_name, mode_table
-from .params import ArduParamTable, guided_timeout_s
+from .params import ArduParamTable, guided_timeout_s, land_speed
 
 ARDUPILOT_VERSION = (4, 5, 7)
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -254,6 +255,13 @@ class ArduPilotFirmware(Firmware):
     def update(self) -> None:
         self._check_gcs_failsafe()
         super().update()
+
+    def _speeds(self) -> Speeds:
+        speeds = super()._speeds()
+        if not self.is_quad:
+            return speeds
+        height = self.home[2] - self.model.position_ned[2]
+        return Speeds(speeds.takeoff, land_speed(self.params, height), speeds.cruise, speeds.climb)
 
     def _control_quad(self, model: QuadModel) -> None:
         guided = self.behaviour in (Behaviour.GUIDED, Behaviour.GUIDED_NOGPS, Behaviour.LEVEL)

@@ -67,7 +67,9 @@ COPTER_PARAMS: tuple[ArduParamSpec, ...] = (*_COMMON, *_SIM,
     _i("FS_GCS_ENABLE", 0, 0, 7, _INT8, "GCS failsafe: 0 off, 1/2/3/6 RTL, 4/5 land, 7 brake (landed: disarm)"),
     _i("GUID_OPTIONS", 0, 0, 0xFFFF, _INT32, "bit 3 (8): SET_ATTITUDE_TARGET thrust is thrust, not a climb rate"),
     _f("GUID_TIMEOUT", 3.0, 0.1, 5.0, "s, velocity/acceleration/attitude target timeout of GUIDED"),
+    _i("LAND_ALT_LOW", 1000, 100, 10000, _INT16, "cm, below this LAND descends at LAND_SPEED"),
     _i("LAND_SPEED", 50, 30, 200, _INT16, "cm/s, final descent speed of LAND"),
+    _i("LAND_SPEED_HIGH", 0, 0, 2500, _INT16, "cm/s, descent speed of LAND above LAND_ALT_LOW (0: WPNAV_SPEED_DN)"),
     _f("MOT_THST_HOVER", 0.35, 0.125, 0.6875, "normalised hover thrust"),
     _i("RTL_ALT", 1500, 200, 300000, _INT32, "cm, minimum altitude above home of RTL's return"),
     _f("WPNAV_SPEED", 1000.0, 20.0, 2000.0, "cm/s, horizontal speed of RTL and far position targets"),
@@ -151,6 +153,14 @@ def guided_timeout_s(params: ParamTable) -> float:
     if params.index("GUID_TIMEOUT") is None:
         return 3.0
     return max(params["GUID_TIMEOUT"], 0.1)
+
+
+def land_speed(params: ParamTable, height_m: float) -> float:
+    """ModeLand's descent speed [m/s] at ``height_m`` above home: LAND_SPEED below LAND_ALT_LOW, else LAND_SPEED_HIGH."""
+    if height_m <= params["LAND_ALT_LOW"] * 0.01:
+        return params["LAND_SPEED"] * 0.01
+    high = params["LAND_SPEED_HIGH"]
+    return (high if high > 0 else params["WPNAV_SPEED_DN"]) * 0.01
 
 
 def climb_speeds(params: ParamTable) -> tuple[float, float]:

@@ -81,11 +81,10 @@ async def test_parameters_are_ardupilots_sent_as_a_float_cast(copter) -> None:
         c.send(mavlink.MAVLink_param_request_read_message(1, 1, name.encode(), -1))
         await copter.advance(0.01)
         assert c.last("PARAM_VALUE").param_value == value, name
-    angle = [m for m in c.of_type("PARAM_VALUE")]
     c.clear()
     c.send(mavlink.MAVLink_param_request_read_message(1, 1, b"ANGLE_MAX", -1))
     await copter.advance(0.01)
-    assert c.last("PARAM_VALUE").param_type == mavlink.MAV_PARAM_TYPE_INT16 and angle is not None
+    assert c.last("PARAM_VALUE").param_type == mavlink.MAV_PARAM_TYPE_INT16
     c.clear()
     c.send(mavlink.MAVLink_param_request_read_message(1, 1, b"MPC_THR_HOVER", -1))  # PX4 names are not there
     await copter.advance(0.01)
@@ -194,3 +193,19 @@ async def test_mode_numbers_are_pymavlinks() -> None:
     from sitl.ardupilot.modes import COPTER_MODES, ROVER_MODES
     assert COPTER_MODES["GUIDED_NOGPS"] == 20 and COPTER_MODES["BRAKE"] == 17 and ROVER_MODES["GUIDED"] == 15
     assert math.isfinite(COPTER_MODES["LAND"])
+
+
+async def test_land_descends_fast_high_up_then_at_land_speed(copter) -> None:
+    fw = copter.vehicle.firmware
+    assert await set_mode(copter, "GUIDED") == mavlink.MAV_RESULT_ACCEPTED
+    assert await arm(copter) == mavlink.MAV_RESULT_ACCEPTED
+    assert await copter.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 16.0) == mavlink.MAV_RESULT_ACCEPTED
+    await copter.until(lambda: fw.model.position_ned[2] < -15.9, 20.0, "16 m")
+    assert await set_mode(copter, "LAND") == mavlink.MAV_RESULT_ACCEPTED
+    await copter.until(lambda: fw.model.position_ned[2] > -12.0, 6.0, "12 m")
+    assert fw.model.kinematics().velocity[2] == pytest.approx(1.5, abs=0.15)  # WPNAV_SPEED_DN above LAND_ALT_LOW
+    await copter.until(lambda: fw.model.position_ned[2] > -5.0, 15.0, "5 m")
+    assert fw.model.kinematics().velocity[2] == pytest.approx(0.5, abs=0.05)  # LAND_SPEED
+    await copter.until(lambda: fw.landed, 15.0, "touchdown")
+    await copter.advance(10.5)  # DISARM_DELAY
+    assert not fw.armed
