@@ -209,3 +209,24 @@ async def test_land_descends_fast_high_up_then_at_land_speed(copter) -> None:
     await copter.until(lambda: fw.landed, 15.0, "touchdown")
     await copter.advance(10.5)  # DISARM_DELAY
     assert not fw.armed
+
+
+async def test_formation_sitl_firmware_option_selects_the_personality() -> None:
+    import argparse
+
+    from autopilot import sitl_cli
+    from sitl.ardupilot.firmware import ArduPilotFirmware
+    from sitl.firmware import Firmware
+
+    def server(*argv: str):
+        parser = argparse.ArgumentParser()
+        sitl_cli.add_arguments(parser)
+        return sitl_cli.build_server(parser.parse_args(["missions/paper-spiral.toml", "--base-port", "20000", *argv]))
+
+    ardupilot = server("--firmware", "ardupilot")
+    assert all(isinstance(v.firmware, ArduPilotFirmware) for v in ardupilot.vehicles)
+    assert [v.spec.firmware for v in ardupilot.vehicles] == ["ardupilot"] * 4
+    assert all(type(v.firmware) is Firmware for v in server().vehicles)  # PX4 by default
+    leader = ardupilot.vehicles[0].firmware
+    assert leader.params["MOT_THST_HOVER"] == pytest.approx(leader.model.airframe.hover_thrust_normalized)
+    assert leader.params["ANGLE_MAX"] == pytest.approx(math.degrees(0.87) * 100, abs=1)  # the mission's tilt_max
