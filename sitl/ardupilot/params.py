@@ -156,7 +156,7 @@ def guided_timeout_s(params: ParamTable) -> float:
 
 
 def land_speed(params: ParamTable, height_m: float) -> float:
-    """ModeLand's descent speed [m/s] at ``height_m`` above home: LAND_SPEED below LAND_ALT_LOW, else LAND_SPEED_HIGH."""
+    """ModeLand's descent speed [m/s] at ``height_m`` above home: LAND_SPEED below LAND_ALT_LOW, else the high one."""
     if height_m <= params["LAND_ALT_LOW"] * 0.01:
         return params["LAND_SPEED"] * 0.01
     high = params["LAND_SPEED_HIGH"]

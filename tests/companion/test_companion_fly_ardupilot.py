@@ -1,4 +1,4 @@
-"""`formation fly --lockstep --sitl-firmware ardupilot`: the companion's ArduPilot path end to end on the SITL's ArduPilot personality.
+"""`formation fly --lockstep --sitl-firmware ardupilot`: the companion's ArduPilot path on the ArduPilot personality.
 
 The paper spiral, shortened (12 s, disturbance from 6 s, report at 10 s), against ArduCopter /
 ArduRover-like vehicles: Table 4's bounds as with the PX4 personality, the modes in the .tlogs are
@@ -55,7 +55,8 @@ def test_table_4_at_the_report_time_as_with_px4(flights) -> None:
             assert error["x"] <= bound_x and error["y"] <= bound_y, (name, error)
         # after the onset: within 2 cm, as the PX4 personality (the runs differ by a few mm: the ArduPilot path
         # reads GUID_OPTIONS first, so its setpoints start one loop period later)
-        worst, reference = ardupilot[name]["max_xy_error_after_disturbance_m"], px4[name]["max_xy_error_after_disturbance_m"]
+        key = "max_xy_error_after_disturbance_m"
+        worst, reference = ardupilot[name][key], px4[name][key]
         assert worst < 0.02 and reference < 0.02, (name, worst, reference)
 
 
