@@ -157,16 +157,17 @@ def print_vehicles(server: SitlServer, console: Console) -> None:
              else f"real time x{mode.speedup:g}" if isinstance(mode, RealTime) else "lockstep")
     title = f"SITL: {len(server.vehicles)} vehicle(s), {clock}, listening on {server.config.ports.bind_host}"
     table = Table(title=title)
-    for column in ("vehicle", "type", "firmware", "sysid", "port", "sends to", "companion URL"):
+    for column in ("vehicle", "type", "sysid", "port", "sends to", "companion URL"):
         table.add_column(column, overflow="fold")
     for v in server.vehicles:
         if v.remote is None:
-            table.add_row(v.name, v.spec.kind, v.spec.firmware, str(v.sysid), str(v.local_port), "its first peer", "-")
+            table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), "its first peer", "-")
         else:
             host, port = v.remote
-            table.add_row(v.name, v.spec.kind, v.spec.firmware, str(v.sysid), str(v.local_port), f"{host}:{port}",
+            table.add_row(v.name, v.spec.kind, str(v.sysid), str(v.local_port), f"{host}:{port}",
                           f"udpin://0.0.0.0:{port}")
     console.print(table)
+    console.print("answering as: " + ", ".join(sorted({v.spec.firmware for v in server.vehicles})))
     config = server.config
     access = ", ".join(f"{s}" if c is None else f"{s}:{c}" for s, c in config.allow)
     console.print(f"signing: {'required' if server.signing else 'off'}; may command: "
