@@ -54,7 +54,7 @@ def test_table_4_at_the_report_time_as_with_px4(flights) -> None:
             error = results[name]["abs_error_at"]["10.0"]
             assert error["x"] <= bound_x and error["y"] <= bound_y, (name, error)
         # after the onset: within 2 cm, as the PX4 personality (the runs differ by a few mm: the ArduPilot path
-        # reads GUID_OPTIONS first, so its setpoints start one loop period later)
+        # reads GUID_OPTIONS first, which shifts its commands and telemetry grid by a tick or two)
         key = "max_xy_error_after_disturbance_m"
         worst, reference = ardupilot[name][key], px4[name][key]
         assert worst < 0.02 and reference < 0.02, (name, worst, reference)
