@@ -7,8 +7,8 @@ What differs from the PX4 personality (docs/sitl.md, "The ArduPilot personality"
   STABILIZE (rover: MANUAL);
 - modes by number (DO_SET_MODE param2, or SET_MODE), ACCEPTED or FAILED; GUIDED / GUIDED_NOGPS
   targets as ArduCopter flies them (``sitl.ardupilot.guided``), the rover's GUIDED velocity +
-  yaw rate (3 s timeout);
-- arming with MAV_CMD_COMPONENT_ARM_DISARM: FAILED ("Arm: Mode not armable") in LAND, RTL, AUTO;
+  yaw rate (GUID_TIMEOUT, 3 s);
+- arming with MAV_CMD_COMPONENT_ARM_DISARM: FAILED ("Arm: Mode not armable") in LAND, RTL, BRAKE, AUTO;
   disarming in the air FAILED unless forced (21196); auto-disarm after DISARM_DELAY landed;
 - MAV_CMD_NAV_TAKEOFF in GUIDED, armed and landed: param7 m above home; NAV_LAND / NAV_RTL: the modes;
 - the GCS failsafe: FS_GCS_ENABLE, HEARTBEATs of SYSID_MYGCS (any type), FS_GCS_TIMEOUT, armed

@@ -55,8 +55,8 @@ ROVER_BEHAVIOUR: dict[int, Behaviour] = {
 COPTER_BOOT_MODE = COPTER_MODES["STABILIZE"]
 ROVER_BOOT_MODE = ROVER_MODES["MANUAL"]
 
-# ArduCopter's Mode::allows_arming: false in LAND, RTL (and AUTO without AUTO_OPTIONS' arming bit).
-COPTER_NOT_ARMABLE = frozenset({COPTER_MODES["LAND"], COPTER_MODES["RTL"], COPTER_MODES["AUTO"]})
+# ArduCopter's Mode::allows_arming (mode.h): false in LAND, RTL, BRAKE (and AUTO without AUTO_OPTIONS' arming bit).
+COPTER_NOT_ARMABLE = frozenset(COPTER_MODES[n] for n in ("LAND", "RTL", "BRAKE", "AUTO"))
 # GCS_MAVLINK_Copter::base_mode: GUIDED_ENABLED in the modes that navigate.
 _COPTER_GUIDED_FLAG = frozenset(COPTER_MODES[n] for n in ("AUTO", "RTL", "LOITER", "GUIDED", "POSHOLD", "BRAKE"))
 _ROVER_MANUAL = frozenset(ROVER_MODES[n] for n in ("MANUAL", "ACRO", "STEERING"))

@@ -78,6 +78,7 @@ COPTER_PARAMS: tuple[ArduParamSpec, ...] = (*_COMMON, *_SIM,
 )
 ROVER_PARAMS: tuple[ArduParamSpec, ...] = (*_COMMON,
     _i("FS_GCS_ENABLE", 0, 0, 2, _INT8, "GCS failsafe: 0 off, 1 RTL (here: hold), 2 hold"),
+    _f("GUID_TIMEOUT", 3.0, 0.1, 5.0, "s, GUIDED velocity / yaw-rate target timeout (Rover Parameters.cpp)"),
 )
 
 # PX4 name -> (ArduPilot name, scale): what the shared machinery reads.
@@ -149,9 +150,7 @@ def guid_thrust_as_thrust(params: ParamTable) -> bool:
 
 
 def guided_timeout_s(params: ParamTable) -> float:
-    """ModeGuided::get_timeout_ms: GUID_TIMEOUT, at least 0.1 s (the rover: 3 s, its fixed timeout)."""
-    if params.index("GUID_TIMEOUT") is None:
-        return 3.0
+    """ModeGuided::get_timeout_ms: GUID_TIMEOUT, at least 0.1 s."""
     return max(params["GUID_TIMEOUT"], 0.1)
 
 

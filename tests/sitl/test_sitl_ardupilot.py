@@ -98,6 +98,8 @@ async def test_arming_as_arducopter(copter) -> None:
     assert await set_mode(copter, "LAND") == mavlink.MAV_RESULT_ACCEPTED
     assert await arm(copter) == mavlink.MAV_RESULT_FAILED
     assert any(b"Mode not armable" in m.text.encode() for m in copter.client.of_type("STATUSTEXT"))
+    assert await set_mode(copter, "BRAKE") == mavlink.MAV_RESULT_ACCEPTED
+    assert await arm(copter) == mavlink.MAV_RESULT_FAILED
     assert await set_mode(copter, "GUIDED_NOGPS") == mavlink.MAV_RESULT_ACCEPTED
     assert await arm(copter) == mavlink.MAV_RESULT_ACCEPTED  # GUIDED(_NOGPS) allows arming from a GCS
     await copter.advance(11.0)  # DISARM_DELAY 10 s on the ground
