@@ -223,8 +223,14 @@ class ArduPilotFirmware(Firmware):
             self.request_ap_mode(self.number("HOLD"))
 
     def _on_set_mode(self, msg: Any) -> None:
-        if msg.target_system in (0, self.identity.sysid) and msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            self.request_ap_mode(msg.custom_mode)
+        """GCS_MAVLINK::handle_set_mode: acted on, then a COMMAND_ACK with command = SET_MODE's message id (11)."""
+        if msg.target_system not in (0, self.identity.sysid):
+            self.stats.foreign += 1
+            return
+        custom = msg.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        result = self.request_ap_mode(msg.custom_mode) if custom else mavlink.MAV_RESULT_FAILED
+        self.send(mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0,
+                                                     msg.get_srcSystem(), msg.get_srcComponent()))
 
     # --- setpoints -------------------------------------------------------------------------------
 

@@ -54,6 +54,12 @@ async def test_heartbeat_is_arducopters_with_its_mode_numbers(copter) -> None:
         guided_flag = bool(hb.base_mode & mavlink.MAV_MODE_FLAG_GUIDED_ENABLED)
         assert guided_flag == (name in ("GUIDED", "BRAKE", "LOITER", "POSHOLD", "RTL")), name
     assert await set_mode(copter, "FLIP") == mavlink.MAV_RESULT_FAILED  # not emulated
+    copter.client.clear()
+    copter.client.send(mavlink.MAVLink_set_mode_message(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, COPTER["BRAKE"]))
+    await copter.advance(0.01)  # the SET_MODE message: acted on, ACKed as ArduPilot does (command = its id, 11)
+    assert copter.vehicle.firmware.ap_mode == COPTER["BRAKE"]
+    ack = copter.client.last("COMMAND_ACK")
+    assert (ack.command, ack.result) == (mavlink.MAVLINK_MSG_ID_SET_MODE, mavlink.MAV_RESULT_ACCEPTED)
     assert await copter.command(mavlink.MAV_CMD_DO_SET_MODE, 0.0, 4.0) == mavlink.MAV_RESULT_FAILED
 
 
@@ -189,6 +195,16 @@ async def test_gcs_failsafe_watches_sysid_mygcs(copter) -> None:
     await copter.advance(5.5)  # FS_GCS_TIMEOUT 5 s
     assert fw.ap_mode == COPTER["LAND"]
     assert any("GCS Failsafe" in m.text for m in copter.client.of_type("STATUSTEXT"))
+
+
+async def test_lockstep_runs_repeat_bit_for_bit(harness_factory) -> None:
+    states = []
+    for _ in range(2):
+        h = await harness_factory([VehicleSpec("a", "quad", firmware="ardupilot")], disturbance=CALM,
+                                  gains=GAIN_SETS["tuned"])
+        await _climb_after(h, 0.7, 1.0)
+        states.append(h.vehicle.model.x.tolist())
+    assert states[0] == states[1]
 
 
 async def test_mode_numbers_are_pymavlinks() -> None:
