@@ -17,7 +17,8 @@ from typing import Literal
 import numpy as np
 
 from sitl import kernel as K
-from sitl import rigid_body
+from sitl import rigid_body, sensors
+from sitl.estimator import estimator_arrays
 from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
 
 from .control import loop as C
@@ -90,8 +91,28 @@ def _plant_arrays(mission: Mission, loop: FormationLoop, arr: K.KernelArrays, n_
     rover_plant_params = np.tile(rover_plant, (nr, 1)) if nr else np.zeros((0, UGV_N))
     rows = rigid_body.plant_rows(plant, airframe, mission.plant.profile, mission.plant.realistic,
                                  mission.disturbance.gust, seed, nq, dt)
+    sens_params, sens, est_params, est = _sensor_arrays(mission, nq, seed, dt)
     return K.PlantArrays(arr.quad_x, rows, quad_dist, quad_ground, loop.att_gains,
-                         np.zeros((nq, 3, STATE_N)), arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work)
+                         np.zeros((nq, 3, STATE_N)), arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work,
+                         sens_params, sens, est_params, est)
+
+
+def _sensor_arrays(mission: Mission, nq: int, seed: int, dt: float) -> tuple[np.ndarray, ...]:
+    """Each quad's sensors (its own stream) and estimator on the realistic profile; disabled on the paper one."""
+    cfg = mission.plant.realistic
+    realistic = mission.plant.profile == "realistic" and cfg.estimator.enabled
+    sens_params = np.zeros((nq, sensors.SP_N))
+    if realistic:
+        for q in range(nq):
+            sens_params[q] = sensors.sensor_params(cfg.sensors, sensor_seed(seed, q), dt)
+    est_params, est = estimator_arrays(nq, cfg.estimator if realistic else None, cfg.sensors, dt,
+                                       mission.airframe.model_vector())
+    return sens_params, np.zeros((nq, sensors.SS_N)), est_params, est
+
+
+def sensor_seed(seed: int, index: int) -> int:
+    """The sensor noise stream of quad ``index`` of a run seeded ``seed`` (independent of its turbulence)."""
+    return int(np.random.SeedSequence([seed, index, 0x5E45]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(12))
 
 
 def _place_vehicles(mission: Mission, loop: FormationLoop, arr: K.KernelArrays) -> np.ndarray:
@@ -122,6 +143,8 @@ def _log_start(arr: K.KernelArrays, loop: FormationLoop, meas0: np.ndarray) -> N
     arr.log[0, :, K.L_EUL:K.L_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
     arr.log[0, :, K.L_REF_POS:K.L_REF_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
     arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = loop.sp
+    arr.log[0, :, K.L_EST_POS:K.L_EST_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
+    arr.log[0, :, K.L_EST_EUL:K.L_EST_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
 
 
 def simulate(mission: Mission, *, controller: str | None = None, gains: str | None = None,

@@ -21,7 +21,7 @@ PositionSensor = Literal["mocap", "rtk", "gnss"]
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Sensor models of a realistic vehicle (``sitl.sensors``; not yet fed to the loops, docs/realism.md)."""
+    """Sensor models of a realistic vehicle (``sitl.sensors``; the estimator fuses them, docs/realism.md)."""
 
     position: PositionSensor = "rtk"  # noise, rate and latency: sitl.sensors.POSITION_PRESETS
     gyro_noise_density: float = field(default=7.0e-5, metadata={"ge": 0.0, "le": 1.0})  # white, rad/s/sqrt(Hz)
@@ -30,6 +30,27 @@ class SensorConfig:
     accel_bias_walk: float = field(default=1.0e-4, metadata={"ge": 0.0, "le": 10.0})  # bias walk, m/s^2/sqrt(s)
     baro_noise_m: float = field(default=0.1, metadata={"ge": 0.0, "le": 100.0})  # white, per sample
     baro_rate_hz: float = field(default=50.0, metadata={"gt": 0.0, "le": 1000.0})  # barometer samples
+    heading_noise_rad: float = field(default=0.03, metadata={"ge": 0.0, "le": 1.0})  # magnetometer heading, white
+    heading_rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 1000.0})
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """The onboard error-state EKF (``sitl.estimator``, ``[plant.realistic.estimator]``, docs/realism.md).
+
+    Its noise model is the sensors' own (``SensorConfig``); these are its design choices.
+    """
+
+    enabled: bool = True  # False: the loops and the telemetry see the true state (no sensors)
+    covariance_rate_hz: float = field(default=100.0, metadata={"gt": 0.0, "le": 1000.0})  # P prediction rate
+    gate_sigma: float = field(default=5.0, metadata={"gt": 0.0, "le": 1.0e6})  # innovation gate, in innovation sigmas
+    reset_after_s: float = field(default=2.0, metadata={"ge": 0.0, "le": 1.0e4})  # rejected fixes -> position reset
+    delayed_fusion: bool = True  # fuse a fix against the estimate of the time it was taken (its latency)
+    init_velocity_sigma_mps: float = field(default=0.05, metadata={"gt": 0.0, "le": 100.0})
+    init_tilt_sigma_rad: float = field(default=0.01, metadata={"gt": 0.0, "le": 3.2})
+    init_yaw_sigma_rad: float = field(default=0.03, metadata={"gt": 0.0, "le": 3.2})
+    init_accel_bias_sigma: float = field(default=0.01, metadata={"gt": 0.0, "le": 10.0})  # m/s^2
+    init_gyro_bias_sigma: float = field(default=0.001, metadata={"gt": 0.0, "le": 1.0})  # rad/s
 
 
 @dataclass(frozen=True)
@@ -46,6 +67,7 @@ class RealisticConfig:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)  # mean wind; turbulence: [disturbance.gust]
     turbulence_altitude_m: float = field(default=10.0, metadata={"ge": 1.0, "le": 300.0})  # Dryden low-altitude
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
 
 
 @dataclass(frozen=True)

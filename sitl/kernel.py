@@ -41,8 +41,11 @@ from autopilot.control.loop import (
 )
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
+from .estimator import E_INIT, EP_ON, EP_N, estimate_view, position_sigma
 from .physics import ACT_N, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
 from .plant import quad_onboard_step, rover_onboard_step
+from .sensed import sensed_onboard_step
+from .sensors import SP_N as SENSOR_P_N
 
 # Log vector.
 L_POS = 0
@@ -54,14 +57,29 @@ L_SP = 15  # SP_N entries
 L_D_HAT = L_SP + SP_N  # x, y
 L_DIST = L_D_HAT + 2  # x, y
 L_ST_V = L_DIST + 2  # x, y: the super-twisting integral v (with D_hat, the total compensation)
-L_N = L_ST_V + 2
+L_EST_POS = L_ST_V + 2  # 3: what the loops saw: the estimate (the truth without an estimator)
+L_EST_VEL = L_EST_POS + 3
+L_EST_EUL = L_EST_VEL + 3
+L_EST_SIGMA = L_EST_EUL + 3  # 3: the estimator's position standard deviations (0 without)
+L_N = L_EST_SIGMA + 3
 
 # Attitude SMC integrators of a quad resting on the ground (sitl.plant): frozen, as on the SITL.
 FREEZE_ON_GROUND = True
 
 
 @jit
-def _measure(kind, kidx, quad_x, rover_x, rover_params, out):
+def _measure(kind, kidx, quad_x, rover_x, rover_params, out, est_params=None, est=None):
+    """What the companion measures: a quad's estimate when it has a running estimator, else the truth."""
+    if est is not None and kind == KIND_QUAD and kidx < est.shape[0]:
+        if est_params[kidx, EP_ON] > 0.0 and est[kidx, E_INIT] > 0.0:
+            estimate_view(est[kidx], out)
+            out[M_SPEED] = 0.0
+            return
+    _truth(kind, kidx, quad_x, rover_x, rover_params, out)
+
+
+@jit
+def _truth(kind, kidx, quad_x, rover_x, rover_params, out):
     if kind == KIND_QUAD:
         x = quad_x[kidx]
         for i in range(3):
@@ -113,6 +131,14 @@ class PlantArrays(NamedTuple):
     rover_dist: np.ndarray
     act: np.ndarray
     work: np.ndarray
+    sens_params: np.ndarray  # (n_quads, sensors.SP_N): sitl.sensors (zeros: no sensors)
+    sens: np.ndarray  # (n_quads, sensors.SS_N)
+    est_params: np.ndarray  # (n_quads, estimator.EP_N): EP_ON 0: the quad flies on its truth
+    est: np.ndarray  # (n_quads, estimator.E_N)
+
+
+_NO_SENSORS = np.zeros((0, SENSOR_P_N))
+_NO_EST = np.zeros((0, EP_N))
 
 
 class LinkArrays(NamedTuple):
@@ -133,7 +159,18 @@ def advance_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal,
 
     ``sp`` (n_vehicles, SP_N): the setpoints arriving now.  Quads run ``sitl.plant.quad_onboard_step``
     on their attitude/thrust setpoint (no rate feed-forward), rovers ``rover_onboard_step``.
+    No quad has sensors here (``advance_sensed_vehicles``).
     """
+    advance_sensed_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal, quad_dist, quad_ground,
+                            att_gains, att_state, rover_x, rover_plant, rover_dist, act, work, scratch, _NO_SENSORS,
+                            _NO_SENSORS, _NO_EST, _NO_EST)
+
+
+@jit
+def advance_sensed_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal, quad_dist, quad_ground,
+                            att_gains, att_state, rover_x, rover_plant, rover_dist, act, work, scratch, sens_params,
+                            sens, est_params, est):
+    """``advance_vehicles``; a quad with an estimator (``est_params[q, EP_ON]``) flies on it (``sitl.sensed``)."""
     sp_rate = scratch[1, 0:3]
     sp_eul = scratch[2, 0:3]
     moment = scratch[3, 0:3]
@@ -147,9 +184,15 @@ def advance_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal,
             sp_eul[0] = sp[v, SP_ROLL]
             sp_eul[1] = sp[v, SP_PITCH]
             sp_eul[2] = sp[v, SP_YAW]
-            quad_onboard_step(quad_x[q], act[q], quad_plant[q], quad_nominal[q], quad_dist[q, step], quad_ground[q],
-                              sp_eul, sp_rate, sp[v, SP_THRUST], True, att_gains[q], att_state[q], dt,
-                              FREEZE_ON_GROUND, sp_acc, moment, work)
+            if q < est_params.shape[0] and est_params[q, EP_ON] > 0.0:
+                sensed_onboard_step(step, quad_x[q], act[q], quad_plant[q], quad_nominal[q], quad_dist[q, step],
+                                    quad_ground[q], sp_eul, sp_rate, sp[v, SP_THRUST], True, att_gains[q],
+                                    att_state[q], dt, FREEZE_ON_GROUND, sp_acc, moment, work, sens_params[q], sens[q],
+                                    est_params[q], est[q])
+            else:
+                quad_onboard_step(quad_x[q], act[q], quad_plant[q], quad_nominal[q], quad_dist[q, step],
+                                  quad_ground[q], sp_eul, sp_rate, sp[v, SP_THRUST], True, att_gains[q], att_state[q],
+                                  dt, FREEZE_ON_GROUND, sp_acc, moment, work)
         else:
             r = kidx[v]
             for i in range(3):
@@ -178,6 +221,7 @@ def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
     quad_x, quad_plant, quad_dist, quad_ground = plant.quad_x, plant.quad_plant, plant.quad_dist, plant.quad_ground
     att_gains, att_state, act, work = plant.att_gains, plant.att_state, plant.act, plant.work
     rover_x, rover_plant, rover_dist = plant.rover_x, plant.rover_plant, plant.rover_dist
+    sens_params, sens, est_params, est = plant.sens_params, plant.sens, plant.est_params, plant.est
     meas_hist, predicted, sp_hist, log, log_index, scratch = link
     n_v = kind.shape[0]
     hist_len = meas_hist.shape[1]
@@ -185,7 +229,7 @@ def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
         slot = step % hist_len
         # 1. measurements enter the link
         for v in range(n_v):
-            _measure(kind[v], kidx[v], quad_x, rover_x, rover_params, meas_hist[v, slot])
+            _measure(kind[v], kidx[v], quad_x, rover_x, rover_params, meas_hist[v, slot], est_params, est)
         # 2. companion loops on measurements delay_steps old
         if step % ctrl_every == 0:
             old = (step - delay_steps) % hist_len if step >= delay_steps else 0
@@ -201,15 +245,16 @@ def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
                 sp_hist[v, slot, i] = sp_now[v, i]
         arrive = (step - delay_steps) % hist_len if step >= delay_steps else 0
         # 4. vehicles: onboard loops and physics
-        advance_vehicles(step, dt, kind, kidx, sp_hist[:, arrive], quad_x, quad_plant, quad_nominal, quad_dist,
-                         quad_ground, att_gains, att_state, rover_x, rover_plant, rover_dist, act, work, scratch)
+        advance_sensed_vehicles(step, dt, kind, kidx, sp_hist[:, arrive], quad_x, quad_plant, quad_nominal,
+                                quad_dist, quad_ground, att_gains, att_state, rover_x, rover_plant, rover_dist, act,
+                                work, scratch, sens_params, sens, est_params, est)
         # 5. log after the step (time (step + 1) * dt)
         if (step + 1) % log_every == 0:
             row = (step + 1) // log_every
             if row < log.shape[0]:
                 for v in range(n_v):
                     lg = log[row, v]
-                    _measure(kind[v], kidx[v], quad_x, rover_x, rover_params, scratch[7])
+                    _truth(kind[v], kidx[v], quad_x, rover_x, rover_params, scratch[7])
                     # The reference was computed at the last loop time; carry it to the log time
                     # with its own derivatives so errors compare like with like.
                     age = (step + 1 - (step // ctrl_every) * ctrl_every) * dt
@@ -222,6 +267,7 @@ def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
                         lg[L_REF_VEL + i] = cur_ref[v, REF_VEL + i] + cur_ref[v, REF_ACC + i] * age
                     for i in range(SP_N):
                         lg[L_SP + i] = sp_now[v, i]
+                    _log_estimate(kind[v], kidx[v], quad_x, rover_x, rover_params, est_params, est, scratch[6], lg)
                     if kind[v] == KIND_QUAD:
                         q = kidx[v]
                         lg[L_D_HAT + 0] = _state_entry(ctrl_state[q], log_index[0])
@@ -230,6 +276,19 @@ def run_chunk(step0, n_steps, timing, position_step, loops, plant, link):
                         lg[L_ST_V + 1] = _state_entry(ctrl_state[q], log_index[3])
                         lg[L_DIST + 0] = quad_dist[q, min(step, quad_dist.shape[1] - 1), 0]
                         lg[L_DIST + 1] = quad_dist[q, min(step, quad_dist.shape[1] - 1), 1]
+
+
+@jit
+def _log_estimate(kind, kidx, quad_x, rover_x, rover_params, est_params, est, tmp, lg):
+    """The estimate (what the loops see) and its position sigma into a log row."""
+    _measure(kind, kidx, quad_x, rover_x, rover_params, tmp, est_params, est)
+    for i in range(3):
+        lg[L_EST_POS + i] = tmp[M_POS + i]
+        lg[L_EST_VEL + i] = tmp[M_VEL + i]
+        lg[L_EST_EUL + i] = tmp[M_EUL + i]
+        lg[L_EST_SIGMA + i] = 0.0
+    if kind == KIND_QUAD and kidx < est.shape[0] and est_params[kidx, EP_ON] > 0.0 and est[kidx, E_INIT] > 0.0:
+        position_sigma(est[kidx], lg[L_EST_SIGMA:L_EST_SIGMA + 3])
 
 
 class KernelArrays:

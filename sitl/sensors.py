@@ -8,6 +8,8 @@ fuse (issue item 4); until then nothing feeds it to the loops (docs/realism.md).
   body).  The white noise has std ``density / sqrt(dt)``.  The biases random-walk by
   ``walk * sqrt(dt)`` per step.
 * **Barometer**, at ``baro_rate_hz``: height ``-z + n``.
+* **Heading** (magnetometer / heading source), at ``heading_rate_hz`` (``heading_step``): the true
+  yaw plus white noise, wrapped to (-pi, pi].
 * **Position**, at the preset's rate: truth plus white noise, plus for GNSS a first-order
   Gauss-Markov error of std ``corr_sigma`` and time constant ``corr_tau``.  Each fix is delivered
   ``latency`` after it was taken (a ring of ``RING`` fixes in flight).
@@ -50,7 +52,9 @@ SP_CORR_PHI = 10
 SP_POS_EVERY = 11
 SP_POS_LATENCY = 12  # steps
 SP_SEED = 13
-SP_N = 14
+SP_HEADING_SIGMA = 14
+SP_HEADING_EVERY = 15
+SP_N = 16
 
 # State row.
 SS_GYRO_BIAS = 0  # 3
@@ -64,7 +68,8 @@ SS_OUT_POS_STEP = 19  # the step the delivered fix was taken at (-1: none yet)
 SS_RING = 20  # RING x (step taken, x, y, z)
 RING = 8
 SS_NOISE = SS_RING + 4 * RING  # 2 scratch
-SS_N = SS_NOISE + 2
+SS_OUT_HEADING = SS_NOISE + 2  # latest heading sample [rad]
+SS_N = SS_OUT_HEADING + 1
 
 _PAIRS_PER_STEP = 16  # normal pairs a step may draw (counter = step * 16 + k)
 
@@ -86,6 +91,8 @@ def sensor_params(cfg: SensorConfig, seed: int, dt: float) -> np.ndarray:
     out[SP_POS_EVERY] = every
     out[SP_POS_LATENCY] = round(latency / dt)
     out[SP_SEED] = float(seed % (1 << 52))
+    out[SP_HEADING_SIGMA] = cfg.heading_noise_rad
+    out[SP_HEADING_EVERY] = max(1, round(1.0 / (cfg.heading_rate_hz * dt)))
     return out
 
 
@@ -172,3 +179,13 @@ def _deliver(params, state, step):
             state[SS_OUT_POS_STEP] = taken
             for i in range(3):
                 state[SS_OUT_POS + i] = state[slot + 1 + i]
+
+
+@jit
+def heading_step(params, state, step, yaw):
+    """The heading source at physics step ``step``: a new sample of the true ``yaw`` every SP_HEADING_EVERY."""
+    if step % params[SP_HEADING_EVERY] == 0.0:
+        noise = state[SS_NOISE : SS_NOISE + 2]
+        normal_pair(params[SP_SEED], step * _PAIRS_PER_STEP + 9.0, noise)
+        h = yaw + params[SP_HEADING_SIGMA] * noise[0]
+        state[SS_OUT_HEADING] = math.atan2(math.sin(h), math.cos(h))
