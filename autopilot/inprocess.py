@@ -18,7 +18,7 @@ import numpy as np
 
 from sitl import kernel as K
 from sitl import rigid_body, sensors
-from sitl.estimator import estimator_arrays
+from sitl.estimator import EP_ON, estimator_arrays
 from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
 
 from .control import loop as C
@@ -48,6 +48,7 @@ class SimResult:
     log: np.ndarray  # (n_log, n_vehicles, kernel.L_N)
     command_variation: np.ndarray  # (n_vehicles, control.loop.MET_N) accumulated |delta| of commands
     wall_time_s: float
+    estimated: bool = False  # the quads flew on an onboard estimator (log L_EST_* differ from the truth)
 
     @property
     def realtime_factor(self) -> float:
@@ -188,6 +189,7 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
         names=[v.name for v in vehicles], kinds=[v.type for v in vehicles], followed=[v.follow for v in vehicles],
         offsets=[v.offset_m for v in vehicles], t=np.arange(log.shape[0]) * log_every * dt, log=log,
         command_variation=loop.variation.copy(), wall_time_s=wall,
+        estimated=bool(np.any(plant_arrays.est_params[:, EP_ON] > 0.0)),
     )
 
 

@@ -111,10 +111,40 @@ def vehicle_metrics(tr: VehicleTrace, report_at: tuple[float, ...], onset_s: flo
     }
 
 
+def estimate_metrics(tr: VehicleTrace, onset_s: float) -> dict:
+    """A vehicle with an estimator (``extra["est_pos"]``): the estimated error (estimate vs reference, what
+    the companion believes) and the estimator's own error (estimate vs truth), over its valid window."""
+    est = tr.extra["est_pos"]
+    ok = tr.valid & np.all(np.isfinite(est), axis=1)
+    t, e_est, e_own = tr.t[ok], (est - tr.ref_pos)[ok], (est - tr.pos)[ok]
+    after = t >= onset_s
+
+    def block(e: np.ndarray) -> dict:
+        exy = np.hypot(e[:, 0], e[:, 1])
+        rms = np.sqrt(np.mean(e * e, axis=0)) if t.size else np.full(3, np.nan)
+        return {
+            "rms_error_m": {axis: _finite(rms[k]) for k, axis in enumerate("xyz")},
+            "max_xy_error_after_disturbance_m": _finite(float(np.max(exy[after])) if np.any(after) else math.nan),
+            "max_xy_error_m": _finite(float(np.max(exy)) if t.size else math.nan),
+            "final_xy_error_m": _finite(float(exy[-1])) if t.size else None,
+        }
+
+    own = block(e_own)
+    if "est_sigma" in tr.extra and t.size:
+        sigma = tr.extra["est_sigma"][ok]
+        own["mean_sigma_m"] = {axis: _finite(float(np.mean(sigma[:, k]))) for k, axis in enumerate("xyz")}
+    return {"estimated": block(e_est), "estimator": own}
+
+
 def controller_metrics(traces: list[VehicleTrace], report_at: tuple[float, ...], onset_s: float,
                        band_m: float, duration_s: float) -> dict:
+    """Per vehicle the **true** error's figures (truth vs reference); a vehicle with an estimator adds
+    ``estimated`` (estimate vs reference) and ``estimator`` (estimate vs truth) blocks."""
     by_name = {tr.name: tr for tr in traces}
     vehicles = {tr.name: vehicle_metrics(tr, report_at, onset_s, band_m, duration_s) for tr in traces}
+    for tr in traces:
+        if "est_pos" in tr.extra:
+            vehicles[tr.name].update(estimate_metrics(tr, onset_s))
     offset_sq = {tr.name: _valid_offset_errors(by_name[tr.follows], tr) ** 2 for tr in traces if tr.follows}
     pooled = np.concatenate(list(offset_sq.values())) if offset_sq else np.zeros(0)
     rms_offset = float(np.sqrt(np.mean(pooled))) if pooled.size else (0.0 if not offset_sq else float("nan"))

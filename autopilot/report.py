@@ -55,6 +55,12 @@ SUMMARY_ROWS = (
 )
 
 
+ESTIMATE_ROWS = (
+    ("est. max e_xy after onset [m]", lambda v: _cm(v["estimated"]["max_xy_error_after_disturbance_m"])),
+    ("estimator max |est - true|_xy [m]", lambda v: _cm(v["estimator"]["max_xy_error_m"])),
+)
+
+
 def summary_table(results: dict[str, dict]) -> Table:
     controllers = list(results)
     table = Table(title="after the disturbance onset / over the run")
@@ -64,9 +70,11 @@ def summary_table(results: dict[str, dict]) -> Table:
         table.add_column(controller_label(c), justify="right")
     names = list(next(iter(results.values()))["vehicles"])
     for name in names:
-        for k, (label, fmt) in enumerate(SUMMARY_ROWS):
+        estimated = all("estimated" in results[c]["vehicles"][name] for c in controllers)
+        rows = SUMMARY_ROWS + (ESTIMATE_ROWS if estimated else ())  # the first rows: the true error
+        for k, (label, fmt) in enumerate(rows):
             table.add_row(name if k == 0 else "", label, *[fmt(results[c]["vehicles"][name]) for c in controllers],
-                          end_section=k == len(SUMMARY_ROWS) - 1)
+                          end_section=k == len(rows) - 1)
     table.add_row("formation", "rms offset error [m]",
                   *[_cm(results[c]["formation"]["rms_offset_error_m"]) for c in controllers])
     return table

@@ -46,6 +46,7 @@ class EstimatorConfig:
     gate_sigma: float = field(default=5.0, metadata={"gt": 0.0, "le": 1.0e6})  # innovation gate, in innovation sigmas
     reset_after_s: float = field(default=2.0, metadata={"ge": 0.0, "le": 1.0e4})  # rejected fixes -> position reset
     delayed_fusion: bool = True  # fuse a fix against the estimate of the time it was taken (its latency)
+    output_time_constant_s: float = field(default=0.25, metadata={"ge": 0.0, "le": 10.0})  # output smoothing
     init_velocity_sigma_mps: float = field(default=0.05, metadata={"gt": 0.0, "le": 100.0})
     init_tilt_sigma_rad: float = field(default=0.01, metadata={"gt": 0.0, "le": 3.2})
     init_yaw_sigma_rad: float = field(default=0.03, metadata={"gt": 0.0, "le": 3.2})

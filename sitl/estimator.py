@@ -11,6 +11,9 @@ rate (every physics step); the covariance is predicted at ``covariance_rate_hz``
 interval's mean specific force (PX4's EKF2 likewise predicts its covariance at a lower rate than
 the IMU's).  Updates are sequential scalar updates with an innovation gate (``gate_sigma``):
 
+* the output the loops see (``estimate_view``) takes the position and velocity corrections in
+  over ``output_time_constant_s`` (a residual that decays), as PX4 EKF2's output predictor's
+  complementary filter (``EKF2_TAU_POS``, ``EKF2_TAU_VEL``, 0.25 s) smooths its corrections;
 * position fix (mocap / RTK / GNSS), per axis, **against the estimate of the time the fix was
   taken** (``delayed_fusion``): a ring of past estimated positions, shifted by every later
   correction, gives the delayed position; the correction goes to the current state with the
@@ -71,7 +74,8 @@ EP_P0 = 14  # 6 variances: pos h, pos v, vel, tilt, yaw, (unused)
 EP_P0_BA = 20
 EP_P0_BG = 21
 EP_GRAVITY = 22
-EP_N = 23
+EP_OUT_DECAY = 23  # per step: the output's position / velocity residual decays by this factor
+EP_N = 24
 
 # State row.
 E_POS = 0
@@ -94,7 +98,8 @@ E_VTRUE = 35  # 3: scratch: the true velocity before a physics step
 E_R = 38  # 9: scratch rotation
 E_AF = 47  # 3: scratch R f
 E_PAST = 50  # 3: scratch delayed position
-E_SCR = 53  # 2 x NX scratch (gain, P h)
+E_RESID = 53  # 6: output residual (position, velocity): the output is the filter state less it
+E_SCR = 59  # 2 x NX scratch (gain, P h)
 E_P = E_SCR + 2 * NX
 E_TMP = E_P + NX * NX  # 2 x NX x NX scratch of the covariance prediction
 RING_N = 256  # past estimated positions, one per physics step: the longest latency fused, steps
@@ -132,6 +137,8 @@ def estimator_params(cfg: EstimatorConfig, sensors: SensorConfig, dt: float, gra
     out[EP_P0_BA] = cfg.init_accel_bias_sigma**2
     out[EP_P0_BG] = cfg.init_gyro_bias_sigma**2
     out[EP_GRAVITY] = gravity
+    tau = cfg.output_time_constant_s
+    out[EP_OUT_DECAY] = math.exp(-dt / tau) if tau > 0.0 else 0.0
     return out
 
 
@@ -246,8 +253,13 @@ def _predict_covariance(params, est, r, a, dt):
 
 @jit
 def _inject(est, dx):
-    """Add the error-state correction ``dx`` to the nominal state (attitude: ``q = dq(dth) q``)."""
+    """Add the error-state correction ``dx`` to the nominal state (attitude: ``q = dq(dth) q``).
+
+    The output (``estimate_view``) takes the position and velocity corrections in gradually.
+    """
     for i in range(3):
+        est[E_RESID + i] += dx[i]
+        est[E_RESID + 3 + i] += dx[3 + i]
         est[E_POS + i] += dx[i]
         est[E_CORR + i] += dx[i]
         est[E_VEL + i] += dx[3 + i]
@@ -396,6 +408,8 @@ def estimator_step(params, est, sens_params, sens, step):
     slot = E_RING + 3 * int(step % RING_N)
     for i in range(3):
         est[slot + i] = est[E_POS + i] - est[E_CORR + i]
+    for i in range(6):
+        est[E_RESID + i] *= params[EP_OUT_DECAY]
     _fuse(params, est, sens_params, sens, step)
 
 
@@ -412,7 +426,7 @@ def _fuse(params, est, sens_params, sens, step):
         r20 = 2.0 * (x * z - w * y)
         d = max(r00 * r00 + r10 * r10, 1e-6)
         e = sens[SS_OUT_HEADING] - quat_yaw(q)
-        e = math.atan2(math.sin(e), math.cos(e)) if math.isfinite(e) else e
+        e = math.atan2(math.sin(e), math.cos(e)) if abs(sens[SS_OUT_HEADING]) <= 3.1416 else math.nan
         _scalar(est, 6, -r20 * r00 / d, -r20 * r10 / d, 1.0, e, params[EP_R_HEADING], gate)
     taken = sens[SS_OUT_POS_STEP]
     if taken > est[E_LAST_FIX]:
@@ -425,8 +439,8 @@ def estimate_view(est, out):
     q = est[E_QUAT : E_QUAT + 4]
     w, qx, qy, qz = q[0], q[1], q[2], q[3]
     for i in range(3):
-        out[Q_POS + i] = est[E_POS + i]
-        out[Q_VEL + i] = est[E_VEL + i]
+        out[Q_POS + i] = est[E_POS + i] - est[E_RESID + i]
+        out[Q_VEL + i] = est[E_VEL + i] - est[E_RESID + 3 + i]
     roll = math.atan2(2.0 * (w * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
     pitch = math.asin(min(max(2.0 * (w * qy - qz * qx), -1.0), 1.0))
     out[Q_EUL] = roll
