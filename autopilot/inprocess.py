@@ -105,15 +105,11 @@ def _sensor_arrays(mission: Mission, nq: int, seed: int, dt: float) -> tuple[np.
     sens_params = np.zeros((nq, sensors.SP_N))
     if realistic:
         for q in range(nq):
-            sens_params[q] = sensors.sensor_params(cfg.sensors, sensor_seed(seed, q), dt)
+            sens_params[q] = sensors.sensor_params(cfg.sensors, sensors.sensor_seed(seed, q), dt)
     est_params, est = estimator_arrays(nq, cfg.estimator if realistic else None, cfg.sensors, dt,
                                        mission.airframe.model_vector())
     return sens_params, np.zeros((nq, sensors.SS_N)), est_params, est
 
-
-def sensor_seed(seed: int, index: int) -> int:
-    """The sensor noise stream of quad ``index`` of a run seeded ``seed`` (independent of its turbulence)."""
-    return int(np.random.SeedSequence([seed, index, 0x5E45]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(12))
 
 
 def _place_vehicles(mission: Mission, loop: FormationLoop, arr: K.KernelArrays) -> np.ndarray:

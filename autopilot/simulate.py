@@ -39,7 +39,8 @@ def traces_from_result(result: SimResult) -> list[VehicleTrace]:
         if result.kinds[i] == "quad":
             extra["disturbance"] = lg[:, K.L_DIST:K.L_DIST + 2]
             if result.estimated:  # what the loops saw, and its sigma (autopilot.metrics.estimate_metrics)
-                extra["est_pos"], extra["est_sigma"] = lg[:, K.L_EST_POS:K.L_EST_POS + 3], lg[:, K.L_EST_SIGMA:K.L_EST_SIGMA + 3]
+                extra["est_pos"] = lg[:, K.L_EST_POS:K.L_EST_POS + 3]
+                extra["est_sigma"] = lg[:, K.L_EST_SIGMA:K.L_EST_SIGMA + 3]
             if get_controller(result.controller).has_estimate:
                 extra["d_hat"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2]
                 extra["compensation"] = lg[:, K.L_D_HAT:K.L_D_HAT + 2] + lg[:, K.L_ST_V:K.L_ST_V + 2]

@@ -329,8 +329,11 @@ def _fuse_position(params, est, fix, taken, step):
     y0 = fix[0] - past[0] - est[E_CORR]
     y1 = fix[1] - past[1] - est[E_CORR + 1]
     y2 = fix[2] - past[2] - est[E_CORR + 2]
-    ok = (_innovation_ok(est, 0, 1.0, 0.0, 0.0, y0, r[0], gate) and _innovation_ok(est, 0, 0.0, 1.0, 0.0, y1, r[1], gate)
-          and _innovation_ok(est, 0, 0.0, 0.0, 1.0, y2, r[2], gate))
+    ok = (
+        _innovation_ok(est, 0, 1.0, 0.0, 0.0, y0, r[0], gate)
+        and _innovation_ok(est, 0, 0.0, 1.0, 0.0, y1, r[1], gate)
+        and _innovation_ok(est, 0, 0.0, 0.0, 1.0, y2, r[2], gate)
+    )
     if ok:
         est[E_REJECT_RUN] = 0.0
         _update(est, 0, 1.0, 0.0, 0.0, y0, r[0])  # each axis against the state the previous ones corrected
@@ -460,3 +463,30 @@ def position_sigma(est, out):
     """The position's standard deviations (3) from the covariance."""
     for i in range(3):
         out[i] = math.sqrt(max(est[E_P + i * NX + i], 0.0))
+
+
+def odometry_covariances(est: np.ndarray, gyro_variance: float) -> tuple[list[float], list[float]]:
+    """MAVLink ODOMETRY's ``pose_covariance`` and ``velocity_covariance``: upper right triangles, row-major, of
+    the 6x6 covariances of (x, y, z, roll, pitch, yaw) in the local NED frame and of (vx, vy, vz, rollspeed,
+    pitchspeed, yawspeed) in the body FRD frame (the message's child frame).
+
+    The attitude error is NED-frame (``R_true = (I + [dth]x) R``); Euler increments are ``W(eta) R^T dth`` with
+    ``W`` the body-rate-to-Euler-rate matrix.  Rates: a gyro sample's variance plus the gyro bias's.
+    """
+    p = est[E_P:E_P + NX * NX].reshape(NX, NX)
+    r = np.zeros((3, 3))
+    _rot(est[E_QUAT:E_QUAT + 4], r)
+    view = np.zeros(12)
+    estimate_view(est, view)
+    roll, pitch = view[Q_EUL], view[Q_EUL + 1]
+    sr, cr, tp, cp = math.sin(roll), math.cos(roll), math.tan(pitch), max(math.cos(pitch), 1e-6)
+    w = np.array([[1.0, sr * tp, cr * tp], [0.0, cr, -sr], [0.0, sr / cp, cr / cp]])
+    j = np.zeros((6, 9))
+    j[0:3, 0:3] = np.eye(3)
+    j[3:6, 6:9] = w @ r.T
+    pose = j @ p[:9, :9] @ j.T
+    vel = np.zeros((6, 6))
+    vel[0:3, 0:3] = r.T @ p[3:6, 3:6] @ r
+    vel[3:6, 3:6] = p[12:15, 12:15] + gyro_variance * np.eye(3)
+    iu = np.triu_indices(6)
+    return pose[iu].tolist(), vel[iu].tolist()

@@ -41,11 +41,10 @@ from autopilot.control.loop import (
 )
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
-from .estimator import E_INIT, EP_ON, EP_N, estimate_view, position_sigma
+from .estimator import E_INIT, EP_N, EP_ON, estimate_view, position_sigma
 from .physics import ACT_N, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
 from .plant import quad_onboard_step, rover_onboard_step
 from .sensed import sensed_onboard_step
-from .sensors import SP_N as SENSOR_P_N
 
 # Log vector.
 L_POS = 0
@@ -70,11 +69,11 @@ FREEZE_ON_GROUND = True
 @jit
 def _measure(kind, kidx, quad_x, rover_x, rover_params, out, est_params=None, est=None):
     """What the companion measures: a quad's estimate when it has a running estimator, else the truth."""
-    if est is not None and kind == KIND_QUAD and kidx < est.shape[0]:
-        if est_params[kidx, EP_ON] > 0.0 and est[kidx, E_INIT] > 0.0:
-            estimate_view(est[kidx], out)
-            out[M_SPEED] = 0.0
-            return
+    if (est is not None and kind == KIND_QUAD and kidx < est.shape[0] and est_params[kidx, EP_ON] > 0.0
+            and est[kidx, E_INIT] > 0.0):
+        estimate_view(est[kidx], out)
+        out[M_SPEED] = 0.0
+        return
     _truth(kind, kidx, quad_x, rover_x, rover_params, out)
 
 
@@ -137,10 +136,6 @@ class PlantArrays(NamedTuple):
     est: np.ndarray  # (n_quads, estimator.E_N)
 
 
-_NO_SENSORS = np.zeros((0, SENSOR_P_N))
-_NO_EST = np.zeros((0, EP_N))
-
-
 class LinkArrays(NamedTuple):
     """Delay lines, the log and scratch rows (``KernelArrays``)."""
 
@@ -159,11 +154,12 @@ def advance_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal,
 
     ``sp`` (n_vehicles, SP_N): the setpoints arriving now.  Quads run ``sitl.plant.quad_onboard_step``
     on their attitude/thrust setpoint (no rate feed-forward), rovers ``rover_onboard_step``.
-    No quad has sensors here (``advance_sensed_vehicles``).
+    No quad has sensors here (``advance_sensed_vehicles``, which ``run_chunk`` calls).
     """
+    none = np.zeros((0, EP_N))  # (allocates: for the tests that step vehicles one by one)
     advance_sensed_vehicles(step, dt, kind, kidx, sp, quad_x, quad_plant, quad_nominal, quad_dist, quad_ground,
-                            att_gains, att_state, rover_x, rover_plant, rover_dist, act, work, scratch, _NO_SENSORS,
-                            _NO_SENSORS, _NO_EST, _NO_EST)
+                            att_gains, att_state, rover_x, rover_plant, rover_dist, act, work, scratch, none, none,
+                            none, none)
 
 
 @jit

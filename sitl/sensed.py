@@ -22,7 +22,7 @@ from autopilot.control.params import QUAD_GRAVITY
 from .estimator import E_INIT, E_VTRUE, estimate_view, estimator_init, estimator_step, quat_from_euler
 from .physics import Q_EUL, Q_POS, Q_VEL
 from .plant import quad_onboard_step
-from .rigid_body import RB_OMEGA, RB_QUAT, X_INIT, X_RB
+from .rigid_body import RB_OMEGA, RB_QUAT, RB_VEL, X_INIT, X_RB
 from .sensors import heading_step, sensors_init, sensors_step
 
 
@@ -53,9 +53,10 @@ def sensed_onboard_step(step, x, act, plant, nominal, dist, ground_down, sp_eule
         quat_from_euler(x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2], quat)
         estimator_init(est_params, est, x[Q_POS:Q_POS + 3], x[Q_VEL:Q_VEL + 3], quat)
     vtrue = est[E_VTRUE:E_VTRUE + 3]
-    for i in range(3):
-        vtrue[i] = x[Q_VEL + i]
-    if x[X_INIT] != 0.0:  # the rigid body is set: its view may carry the estimate
+    initialised = x[X_INIT] != 0.0
+    for i in range(3):  # the view may carry the estimate already (sitl.vehicle_model): the rigid body's own
+        vtrue[i] = x[X_RB + RB_VEL + i] if initialised else x[Q_VEL + i]
+    if initialised:  # the rigid body is set: its view may carry the estimate
         estimate_view(est, x)
     grounded = quad_onboard_step(x, act, plant, nominal, dist, ground_down, sp_euler, sp_rate, thrust, attitude_on,
                                  att_gains, att_state, dt, freeze_on_ground, sp_acc, moment, work)

@@ -74,6 +74,11 @@ SS_N = SS_OUT_HEADING + 1
 _PAIRS_PER_STEP = 16  # normal pairs a step may draw (counter = step * 16 + k)
 
 
+def sensor_seed(seed: int, index: int) -> int:
+    """The sensor noise stream of quad ``index`` of a run seeded ``seed`` (independent of its turbulence)."""
+    return int(np.random.SeedSequence([seed, index, 0x5E45]).generate_state(1, dtype=np.uint64)[0] >> np.uint64(12))
+
+
 def sensor_params(cfg: SensorConfig, seed: int, dt: float) -> np.ndarray:
     """The (SP_N,) parameter row of ``cfg`` at physics step ``dt``, on sensor stream ``seed``."""
     sh, sv, ch, cv, tau, rate, latency = POSITION_PRESETS[cfg.position]

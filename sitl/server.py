@@ -27,14 +27,15 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.control.params import GAIN_SETS, GainSet, QuadParams, ThrustLimits, UgvParams
+from autopilot.control.params import GAIN_SETS, QUAD_GRAVITY, GainSet, QuadParams, ThrustLimits, UgvParams
 
-from . import rigid_body
+from . import rigid_body, sensors
 from .access import Access, Peer
 from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
 from .config import DisturbanceConfig, PlantConfig, VehicleSpec, parse_vehicle_spec  # noqa: F401 (re-exported)
 from .endpoint import Address, Datagram, UdpEndpoint
+from .estimator import estimator_params
 from .faults import LinkFaults
 from .firmware import Firmware, Identity
 from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable
@@ -154,9 +155,13 @@ class SitlServer:
             seed = rigid_body.vehicle_seed(cfg.seed, self._quads_built)
             realistic = None if cfg.plant.profile == "paper" else rigid_body.row_builder(
                 airframe, cfg.plant.realistic, cfg.disturbance.gust, seed, PHYSICS_DT)
+            est_cfg, sens_cfg = cfg.plant.realistic.estimator, cfg.plant.realistic.sensors
+            sensing = None if realistic is None or not est_cfg.enabled else (  # it flies on its estimate
+                sensors.sensor_params(sens_cfg, sensors.sensor_seed(cfg.seed, self._quads_built), PHYSICS_DT),
+                estimator_params(est_cfg, sens_cfg, PHYSICS_DT, float(airframe.model_vector()[QUAD_GRAVITY])))
             self._quads_built += 1
             model = QuadModel(airframe, spec.gains or cfg.gains, limits, spec.start_ned_m, spec.start_yaw_rad, ground,
-                              cfg.plant.a_scale, cfg.plant.b_scale, realistic)
+                              cfg.plant.a_scale, cfg.plant.b_scale, realistic, sensing)
             params = ParamTable(QUAD_PARAMS, {
                 "MAV_SYS_ID": identity.sysid, "SIM_MASS": airframe.mass,
                 "SIM_UNCERT_ON": int(cfg.plant.parametric_uncertainty), "SIM_DIST_ON": int(cfg.disturbance.paper),

@@ -153,9 +153,11 @@ def build_local_position_ned(s: Snapshot) -> mavlink.MAVLink_message:
 def build_odometry(s: Snapshot) -> mavlink.MAVLink_message:
     k = s.kinematics
     unknown = [math.nan] + [0.0] * 20
+    pose = list(k.pose_covariance) if k.pose_covariance is not None else unknown  # the estimator's (realistic)
+    vel = list(k.velocity_covariance) if k.velocity_covariance is not None else unknown
     return mavlink.MAVLink_odometry_message(
         s.time_usec, mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *s.local_position, list(s.quaternion),
-        *ned_to_body(k.euler, k.velocity), *k.body_rates, unknown, unknown, 0, mavlink.MAV_ESTIMATOR_TYPE_GPS_INS, 100,
+        *ned_to_body(k.euler, k.velocity), *k.body_rates, pose, vel, 0, mavlink.MAV_ESTIMATOR_TYPE_GPS_INS, 100,
     )
 
 

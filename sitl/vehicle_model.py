@@ -45,9 +45,12 @@ from autopilot.control.rotation import Vector3, body_rates
 from autopilot.control.smc import STATE_N, wrap_angle
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
+from .estimator import E_INIT, E_N, EP_ON, estimate_view, odometry_covariances
 from .physics import ACT_N, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
 from .plant import quad_onboard_step, resting, rover_onboard_step
-from .rigid_body import X_N
+from .rigid_body import X_INIT, X_N
+from .sensed import sensed_onboard_step
+from .sensors import SP_GYRO_SIGMA, SS_N
 
 PHYSICS_HZ = 1000
 PHYSICS_DT = 1.0 / PHYSICS_HZ
@@ -139,19 +142,25 @@ def _position_loop(x, sp, pid_state, pid_gains, nominal, limits, dt, adapt, scra
 
 @jit
 def advance_quad(step0, n_steps, dt, control, x, act, plant, nominal, dist, ground_down, sp,
-                 att_gains, att_state, pid_gains, pid_state, limits, work, scratch):
+                 att_gains, att_state, pid_gains, pid_state, limits, work, scratch, sens_params, sens, est_params,
+                 est):
     """Advance one quadrotor from physics step ``step0`` by ``n_steps``; returns ground contact.
 
     The onboard control mode turns ``sp`` into an attitude/thrust setpoint, ``quad_onboard_step``
     (``sitl.plant``, shared with the in-process kernel) does the rest.  The loops' integrators
-    freeze while the vehicle rests on the ground.  ``scratch`` is (9, 3).
+    freeze while the vehicle rests on the ground.  ``scratch`` is (9, 3).  With an estimator
+    (``est_params[EP_ON]``, realistic profile) the vehicle flies on it: its loops read the estimate
+    (``sitl.sensed``); else (empty rows) on the truth.
     """
+    sensed = est_params.shape[0] > 0 and est_params[EP_ON] > 0.0
     acc_ff = scratch[5]
     ff = scratch[6]
     moment = scratch[7]
     grounded = resting(x, ground_down)
     attitude_on = control != CTRL_MOTORS_OFF and control != CTRL_IDLE
     for step in range(step0, step0 + n_steps):
+        if sensed and est[E_INIT] > 0.0 and x[X_INIT] != 0.0:
+            estimate_view(est, x)  # the onboard loops below read the estimate; the step restores the truth
         eul = sp[SPQ_EULER:SPQ_EULER + 3]
         if not attitude_on:
             thrust = 0.0 if control == CTRL_MOTORS_OFF else IDLE_THRUST
@@ -169,8 +178,13 @@ def advance_quad(step0, n_steps, dt, control, x, act, plant, nominal, dist, grou
                 if control == CTRL_BODY_RATE:
                     eul = x[Q_EUL:Q_EUL + 3]
             thrust = sp[SPQ_THRUST]
-        grounded = quad_onboard_step(x, act, plant, nominal, dist, ground_down, eul, ff, thrust, attitude_on,
-                                     att_gains, att_state, dt, FREEZE_ON_GROUND, acc_ff, moment, work)
+        if sensed:
+            grounded = sensed_onboard_step(step, x, act, plant, nominal, dist, ground_down, eul, ff, thrust,
+                                           attitude_on, att_gains, att_state, dt, FREEZE_ON_GROUND, acc_ff, moment,
+                                           work, sens_params, sens, est_params, est)
+        else:
+            grounded = quad_onboard_step(x, act, plant, nominal, dist, ground_down, eul, ff, thrust, attitude_on,
+                                         att_gains, att_state, dt, FREEZE_ON_GROUND, acc_ff, moment, work)
     return grounded
 
 
@@ -183,12 +197,14 @@ def advance_rover(n_steps, dt, x, u_r, w_r, params, dist, work):
 
 @dataclass(frozen=True)
 class Kinematics:
-    """One vehicle's true state as its telemetry reports it (NED world, FRD body)."""
+    """One vehicle's state as its telemetry reports it (NED world, FRD body): the truth, or its estimate."""
 
     position: Vector3  # m
     velocity: Vector3  # m/s
     euler: Vector3  # rad: roll, pitch, yaw
     body_rates: Vector3  # rad/s: p, q, r
+    pose_covariance: tuple[float, ...] | None = None  # ODOMETRY's 21 (sitl.estimator.odometry_covariances)
+    velocity_covariance: tuple[float, ...] | None = None
 
 
 class QuadModel:
@@ -198,7 +214,8 @@ class QuadModel:
 
     def __init__(self, airframe: QuadParams, gains: GainSet, limits: ThrustLimits, start_ned: Vector3, yaw: float,
                  ground_down: float, a_scale: float, b_scale: float,
-                 realistic: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
+                 realistic: Callable[[np.ndarray], np.ndarray] | None = None,
+                 sensing: tuple[np.ndarray, np.ndarray] | None = None) -> None:
         self.airframe = airframe
         self._scales = (a_scale, b_scale)
         self._realistic = realistic  # paper row -> realistic row (sitl.rigid_body.row_builder); None: paper
@@ -226,6 +243,10 @@ class QuadModel:
         self.steps = 0  # physics steps run so far (phases the position loop)
         self._work = np.zeros((5, Q_N))
         self._scratch = np.zeros((9, 3))
+        # sensors and estimator rows (sitl.sensors.sensor_params, sitl.estimator.estimator_params); None: truth
+        self.sens_params, self.est_params = sensing if sensing is not None else (np.zeros(0), np.zeros(0))
+        self.sens = np.zeros(SS_N if sensing is not None else 0)
+        self.est = np.zeros(E_N if sensing is not None else 0)
 
     # --- plant configuration ---------------------------------------------------------------------
 
@@ -284,7 +305,7 @@ class QuadModel:
         self.grounded = bool(advance_quad(
             self.steps, n_steps, PHYSICS_DT, self.control, self.x, self.act, self.plant, self.nominal,
             self.dist, self.ground_down, self.sp, self.att_gains, self.att_state, self.pid_gains, self.pid_state,
-            self.limits, self._work, self._scratch,
+            self.limits, self._work, self._scratch, self.sens_params, self.sens, self.est_params, self.est,
         ))
         self.steps += n_steps
 
@@ -302,14 +323,25 @@ class QuadModel:
         return (float(self.x[Q_POS]), float(self.x[Q_POS + 1]), float(self.x[Q_POS + 2]))
 
     def kinematics(self) -> Kinematics:
-        x = self.x.tolist()
-        euler = (x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2])
-        return Kinematics(
-            position=(x[Q_POS], x[Q_POS + 1], x[Q_POS + 2]),
-            velocity=(x[Q_VEL], x[Q_VEL + 1], x[Q_VEL + 2]),
-            euler=euler,
-            body_rates=body_rates(euler, (x[Q_RATE], x[Q_RATE + 1], x[Q_RATE + 2])),
-        )
+        """The truth, or with an estimator (once running) the estimate and its covariances."""
+        if self.est.size and self.est[E_INIT] > 0.0:
+            view = np.zeros(Q_N)
+            estimate_view(self.est, view)
+            pose, vel = odometry_covariances(self.est, float(self.sens_params[SP_GYRO_SIGMA]) ** 2)
+            k = _kinematics(view.tolist())
+            return Kinematics(k.position, k.velocity, k.euler, k.body_rates, tuple(pose), tuple(vel))
+        return _kinematics(self.x.tolist())
+
+
+def _kinematics(x: list[float]) -> Kinematics:
+    """The ``Kinematics`` of a paper state view (position, velocity, Euler angles and rates)."""
+    euler = (x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2])
+    return Kinematics(
+        position=(x[Q_POS], x[Q_POS + 1], x[Q_POS + 2]),
+        velocity=(x[Q_VEL], x[Q_VEL + 1], x[Q_VEL + 2]),
+        euler=euler,
+        body_rates=body_rates(euler, (x[Q_RATE], x[Q_RATE + 1], x[Q_RATE + 2])),
+    )
 
 
 class RoverModel:

@@ -55,16 +55,18 @@ def _hover(sp, ep, n_steps, x0, vel, dx0, glitch, g_from, g_to, bad, b_from, b_t
             trace[k, i] = est[E.E_POS + i]
 
 
-def _run(seed: int, n_steps: int, *, sensor: str = "rtk", dx0=None, glitch=(0.0, 0.0, 0.0), glitch_s=(0.0, 0.0),
-         bad=0.0, bad_s=(0.0, 0.0), vel=(0.0, 0.0, 0.0), cfg: EstimatorConfig | None = None, scfg: SensorConfig | None = None):
+def _run(seed: int, n_steps: int, *, sensor: str = "rtk", dx0=None, glitch=(0.0, 0.0, 0.0),
+         glitch_s=(0.0, 0.0), bad=0.0, bad_s=(0.0, 0.0), vel=(0.0, 0.0, 0.0),
+         cfg: EstimatorConfig | None = None, scfg: SensorConfig | None = None):
     scfg = scfg or SensorConfig(position=sensor)  # type: ignore[arg-type]
     sp = S.sensor_params(scfg, seed, DT)
     ep = E.estimator_params(cfg or EstimatorConfig(), scfg, DT, G)
     est, sens, trace = np.zeros(E.E_N), np.zeros(S.SS_N), np.zeros((n_steps, 3))
     g0, g1 = (round(t / DT) for t in glitch_s)
     b0, b1 = (round(t / DT) for t in bad_s)
-    _hover(sp, ep, n_steps, HOVER, np.array(vel, dtype=float), np.zeros(15) if dx0 is None else dx0, np.array(glitch, dtype=float), g0, g1,
-           bad, b0, b1, est, sens, trace)
+    dx = np.zeros(15) if dx0 is None else dx0
+    _hover(sp, ep, n_steps, HOVER, np.array(vel, dtype=float), dx, np.array(glitch, dtype=float), g0, g1, bad, b0, b1,
+           est, sens, trace)
     return est, sens, trace
 
 
@@ -98,7 +100,7 @@ def test_hover_error_is_consistent_with_the_covariance_over_50_seeds():
     for seed in range(50):
         dx0 = rng.multivariate_normal(np.zeros(15), p0)
         # dx0 is the estimate's offset; the sensor biases start at 0, so the bias errors are -dx0[9:]
-        est, sens, _ = _run(seed, 8000, dx0=dx0)
+        est, _, _ = _run(seed, 8000, dx0=dx0)
         e = _error_state(est)
         p = est[E.E_P:E.E_P + 225].reshape(15, 15)[:9, :9]
         nees.append(float(e @ np.linalg.solve(p, e)))
@@ -124,7 +126,7 @@ def test_a_5_m_glitch_is_gated_and_a_lasting_one_is_taken_then_left():
 
 
 def test_gnss_glitch_recovers_within_its_own_accuracy():
-    est, _, tr = _run(3, 20000, sensor="gnss", glitch=(5.0, 0.0, 0.0), glitch_s=(5.0, 6.0))
+    _, _, tr = _run(3, 20000, sensor="gnss", glitch=(5.0, 0.0, 0.0), glitch_s=(5.0, 6.0))
     assert np.all(np.isfinite(tr))
     assert np.max(np.hypot(*(tr[round(10.0 / DT):, :2] - HOVER[:2]).T)) < 3.0  # GNSS's metre-size error
 
