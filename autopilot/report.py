@@ -57,7 +57,7 @@ SUMMARY_ROWS = (
 
 ESTIMATE_ROWS = (
     ("est. max e_xy after onset [m]", lambda v: _cm(v["estimated"]["max_xy_error_after_disturbance_m"])),
-    ("estimator max |est - true|_xy [m]", lambda v: _cm(v["estimator"]["max_xy_error_m"])),
+    ("estimator max err_xy [m]", lambda v: _cm(v["estimator"]["max_xy_error_m"])),
 )
 
 

@@ -24,6 +24,7 @@ class SensorConfig:
     """Sensor models of a realistic vehicle (``sitl.sensors``; the estimator fuses them, docs/realism.md)."""
 
     position: PositionSensor = "rtk"  # noise, rate and latency: sitl.sensors.POSITION_PRESETS
+    position_latency_s: float | None = field(default=None, metadata={"ge": 0.0, "le": 0.25})  # None: the preset's
     gyro_noise_density: float = field(default=7.0e-5, metadata={"ge": 0.0, "le": 1.0})  # white, rad/s/sqrt(Hz)
     gyro_bias_walk: float = field(default=1.0e-5, metadata={"ge": 0.0, "le": 1.0})  # bias random walk, rad/s/sqrt(s)
     accel_noise_density: float = field(default=1.0e-3, metadata={"ge": 0.0, "le": 10.0})  # white, m/s^2/sqrt(Hz)

@@ -110,6 +110,7 @@ E_N = E_RING + 3 * RING_N
 def estimator_params(cfg: EstimatorConfig, sensors: SensorConfig, dt: float, gravity: float) -> np.ndarray:
     """The (EP_N,) parameter row: the sensors' noise model, the filter's choices (EP_ON 0: disabled)."""
     sh, sv, ch, cv, _tau, rate, latency = POSITION_PRESETS[sensors.position]
+    latency = latency if sensors.position_latency_s is None else sensors.position_latency_s
     if round(latency / dt) >= RING_N:
         raise ValueError(f"position latency {latency} s exceeds the estimator's ring of {RING_N} steps")
     out = np.zeros(EP_N)

@@ -82,6 +82,7 @@ def sensor_seed(seed: int, index: int) -> int:
 def sensor_params(cfg: SensorConfig, seed: int, dt: float) -> np.ndarray:
     """The (SP_N,) parameter row of ``cfg`` at physics step ``dt``, on sensor stream ``seed``."""
     sh, sv, ch, cv, tau, rate, latency = POSITION_PRESETS[cfg.position]
+    latency = latency if cfg.position_latency_s is None else cfg.position_latency_s
     out = np.zeros(SP_N)
     out[SP_GYRO_SIGMA] = cfg.gyro_noise_density / math.sqrt(dt)
     out[SP_GYRO_WALK] = cfg.gyro_bias_walk * math.sqrt(dt)
