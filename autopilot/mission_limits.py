@@ -29,11 +29,11 @@ MEMORY_BUDGET_BYTES = 512 << 20  # the arrays a run allocates up front (below); 
 # Bytes per simulated second of the arrays ``simulate`` sizes by the duration (autopilot.inprocess,
 # formation_loop): a leader's reference table (REF_N = 12 float64 at the loop rate, up to 1 kHz),
 # every quad's disturbance table (3 float64 at the 1 kHz physics rate), the rovers' wheel-slip
-# table (at least one), and every vehicle's 100 Hz log row (L_N = 26 float64).
+# table (at least one), and every vehicle's 100 Hz log row (L_N = 38 float64).
 _LEADER_BYTES_PER_HZ_S = 12 * 8
 _QUAD_BYTES_PER_S = 1000 * 3 * 8
 _ROVER_BYTES_PER_S = 1000 * 3 * 8
-_LOG_BYTES_PER_S = 100 * 26 * 8
+_LOG_BYTES_PER_S = 100 * 38 * 8
 _TIME_BYTES_PER_S = 1000 * 8
 
 
