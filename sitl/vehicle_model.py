@@ -244,7 +244,9 @@ class QuadModel:
         self._work = np.zeros((5, Q_N))
         self._scratch = np.zeros((9, 3))
         # sensors and estimator rows (sitl.sensors.sensor_params, sitl.estimator.estimator_params); None: truth
-        self.sens_params, self.est_params = sensing if sensing is not None else (np.zeros(0), np.zeros(0))
+        none = (np.zeros(0), np.zeros(0))
+        self.sens_params: np.ndarray = (sensing or none)[0]
+        self.est_params: np.ndarray = (sensing or none)[1]
         self.sens = np.zeros(SS_N if sensing is not None else 0)
         self.est = np.zeros(E_N if sensing is not None else 0)
 

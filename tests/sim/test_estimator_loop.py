@@ -14,11 +14,12 @@ from autopilot.mission import Mission, load_mission
 from autopilot.run_report import run_metrics
 from autopilot.simulate import traces_from_result
 from sitl import kernel as K
+from sitl.config import PositionSensor
 
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "paper-spiral-realistic.toml"
 
 
-def _mission(position: str, duration: float) -> Mission:
+def _mission(position: PositionSensor, duration: float) -> Mission:
     m = load_mission(MISSION)
     rc = m.plant.realistic
     sensors = dataclasses.replace(rc.sensors, position=position)

@@ -91,7 +91,7 @@ def test_sitl_flies_on_its_estimate_as_the_kernel_and_reports_it() -> None:
     assert np.all(np.linalg.eigvalsh(pose + np.triu(pose, 1).T) > 0.0)  # a covariance
     snapshot = type("S", (), {"time_usec": 1, "local_position": k.position, "quaternion": (1.0, 0.0, 0.0, 0.0),
                               "kinematics": k})()
-    msg = build_odometry(snapshot)  # type: ignore[arg-type]
+    msg = build_odometry(snapshot)
     assert msg.get_type() == "ODOMETRY" and msg.pose_covariance[0] == k.pose_covariance[0]
     assert mavlink.MAVLink_odometry_message  # the message packs with the covariances
     msg.pack(mavlink.MAVLink(None))
