@@ -24,7 +24,7 @@ the IMU's).  Updates are sequential scalar updates with an innovation gate (``ga
 
 A fix rejected by the gate for ``reset_after_s`` in a row resets the position to the fix (as
 EKF2's GNSS reset after its innovation checks time out).  IMU samples that are not finite or
-beyond ``IMU_LIMITS`` are dropped and counted (the last good sample is used); other samples
+beyond ``IMU_LIMITS`` (absurd, far beyond a touchdown) are dropped and counted (the last good sample is used); other samples
 that are not finite or fail the gate are counted.  GNSS's slowly correlated error is not a
 filter state: its R is white + correlated variance, and the covariance is overconfident there.
 """
@@ -53,7 +53,10 @@ from .sensors import (
 )
 
 NX = 15
-IMU_LIMITS = (160.0, 35.0)  # |specific force| m/s^2 (16 g), |rate| rad/s (2000 deg/s): beyond, dropped
+# |specific force| m/s^2, |rate| rad/s beyond which an IMU sample is absurd (dropped).  Not a MEMS range
+# (16 g): the model's ground contact stops a vehicle within one 1 ms step, one sample of ~10^3-10^4 m/s^2
+# that the estimator must integrate to stop with it.
+IMU_LIMITS = (2.0e4, 100.0)
 
 # Parameter row.
 EP_ON = 0
