@@ -18,7 +18,8 @@ import numpy as np
 
 from sitl import kernel as K
 from sitl import rigid_body, sensors
-from sitl.estimator import EP_ON, estimator_arrays
+from sitl.estimator import EP_ON
+from sitl.estimator_io import estimator_arrays
 from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
 
 from .control import loop as C

@@ -35,7 +35,7 @@ from .battery import QUAD_BATTERY, ROVER_BATTERY, Battery
 from .clock import LOCKSTEP_UNIX_EPOCH_US, ClockMode, Lockstep, NetworkLockstep, RealTime, SimClock, WallClock
 from .config import DisturbanceConfig, PlantConfig, VehicleSpec, parse_vehicle_spec  # noqa: F401 (re-exported)
 from .endpoint import Address, Datagram, UdpEndpoint
-from .estimator import estimator_params
+from .estimator_io import estimator_params
 from .faults import LinkFaults
 from .firmware import Firmware, Identity
 from .parameters import QUAD_PARAMS, ROVER_PARAMS, ParamTable

@@ -45,7 +45,8 @@ from autopilot.control.rotation import Vector3, body_rates
 from autopilot.control.smc import STATE_N, wrap_angle
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
-from .estimator import E_INIT, E_N, EP_ON, estimate_view, odometry_covariances
+from .estimator import E_INIT, E_N, EP_ON, estimate_view
+from .estimator_io import odometry_covariances
 from .physics import ACT_N, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
 from .plant import quad_onboard_step, resting, rover_onboard_step
 from .rigid_body import X_INIT, X_N

@@ -11,6 +11,7 @@ import numpy as np
 from sitl import estimator as E
 from sitl import sensors as S
 from sitl.config import EstimatorConfig, SensorConfig
+from sitl.estimator_io import estimator_params
 
 DT = 1e-3
 G = 9.81
@@ -60,7 +61,7 @@ def _run(seed: int, n_steps: int, *, sensor: str = "rtk", dx0=None, glitch=(0.0,
          cfg: EstimatorConfig | None = None, scfg: SensorConfig | None = None):
     scfg = scfg or SensorConfig(position=sensor)  # type: ignore[arg-type]
     sp = S.sensor_params(scfg, seed, DT)
-    ep = E.estimator_params(cfg or EstimatorConfig(), scfg, DT, G)
+    ep = estimator_params(cfg or EstimatorConfig(), scfg, DT, G)
     est, sens, trace = np.zeros(E.E_N), np.zeros(S.SS_N), np.zeros((n_steps, 3))
     g0, g1 = (round(t / DT) for t in glitch_s)
     b0, b1 = (round(t / DT) for t in bad_s)
@@ -91,7 +92,7 @@ def _error_state(est: np.ndarray) -> np.ndarray:
 def test_hover_error_is_consistent_with_the_covariance_over_50_seeds():
     """Average NEES of position, velocity and attitude over 50 seeded hovers, 8 s each, inside the chi-square
     95 % band; each run's start error is drawn from the filter's prior (biases included)."""
-    ep = E.estimator_params(EstimatorConfig(), SensorConfig(), DT, G)
+    ep = estimator_params(EstimatorConfig(), SensorConfig(), DT, G)
     p0 = np.diag(np.concatenate([ep[[E.EP_P0, E.EP_P0, E.EP_P0 + 1]], np.full(3, ep[E.EP_P0 + 2]),
                                  [ep[E.EP_P0 + 3], ep[E.EP_P0 + 3], ep[E.EP_P0 + 4]],
                                  np.full(3, ep[E.EP_P0_BA]), np.full(3, ep[E.EP_P0_BG])]))

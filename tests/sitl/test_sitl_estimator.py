@@ -19,7 +19,8 @@ from autopilot.control.params import QUAD_GRAVITY, QuadParams, ThrustLimits
 from autopilot.control.smc import STATE_N
 from sitl import kernel, rigid_body, sensors
 from sitl.config import EstimatorConfig, RealisticConfig
-from sitl.estimator import E_N, E_P, NX, estimator_params
+from sitl.estimator import E_N, E_P, NX
+from sitl.estimator_io import estimator_params
 from sitl.physics import ACT_N, Q_N, Q_POS, R_N
 from sitl.telemetry import build_odometry
 from sitl.vehicle_model import PHYSICS_DT, QuadModel
