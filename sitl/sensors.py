@@ -6,7 +6,7 @@ fuse (issue item 4); until then nothing feeds it to the loops (docs/realism.md).
 
 * **IMU**, every step: gyro ``w + b_g + n``, accelerometer ``f + b_a + n`` (specific force in the
   body).  The white noise has std ``density / sqrt(dt)``.  The biases random-walk by
-  ``walk * sqrt(dt)`` per step.
+  ``walk * sqrt(WALK_EVERY dt)`` every ``WALK_EVERY`` steps.
 * **Barometer**, at ``baro_rate_hz``: height ``-z + n``.
 * **Heading** (magnetometer / heading source), at ``heading_rate_hz`` (``heading_step``): the true
   yaw plus white noise, wrapped to (-pi, pi].
@@ -72,6 +72,7 @@ SS_OUT_HEADING = SS_NOISE + 2  # latest heading sample [rad]
 SS_N = SS_OUT_HEADING + 1
 
 _PAIRS_PER_STEP = 16  # normal pairs a step may draw (counter = step * 16 + k)
+WALK_EVERY = 10  # physics steps per bias random-walk step (a bias moves little in 10 ms; saves noise)
 
 
 def sensor_seed(seed: int, index: int) -> int:
@@ -85,9 +86,9 @@ def sensor_params(cfg: SensorConfig, seed: int, dt: float) -> np.ndarray:
     latency = latency if cfg.position_latency_s is None else cfg.position_latency_s
     out = np.zeros(SP_N)
     out[SP_GYRO_SIGMA] = cfg.gyro_noise_density / math.sqrt(dt)
-    out[SP_GYRO_WALK] = cfg.gyro_bias_walk * math.sqrt(dt)
+    out[SP_GYRO_WALK] = cfg.gyro_bias_walk * math.sqrt(WALK_EVERY * dt)
     out[SP_ACC_SIGMA] = cfg.accel_noise_density / math.sqrt(dt)
-    out[SP_ACC_WALK] = cfg.accel_bias_walk * math.sqrt(dt)
+    out[SP_ACC_WALK] = cfg.accel_bias_walk * math.sqrt(WALK_EVERY * dt)
     out[SP_BARO_SIGMA] = cfg.baro_noise_m
     out[SP_BARO_EVERY] = max(1, round(1.0 / (cfg.baro_rate_hz * dt)))
     out[SP_POS_SIGMA_H], out[SP_POS_SIGMA_V] = sh, sv
@@ -129,6 +130,32 @@ def _normals3(seed, counter, noise, out):
 
 
 @jit
+def _imu_noise(params, state, seed, c, noise, sg, omega, bg, og, sa, force, ba, oa):
+    """Gyro and accelerometer samples: truth + bias + white noise (three normal pairs, all six used)."""
+    for k in range(3):
+        normal_pair(seed, c + k, noise)
+        i = 2 * k
+        if i < 3:
+            state[og + i] = omega[i] + state[bg + i] + params[sg] * noise[0]
+        else:
+            state[oa + i - 3] = force[i - 3] + state[ba + i - 3] + params[sa] * noise[0]
+        i += 1
+        if i < 3:
+            state[og + i] = omega[i] + state[bg + i] + params[sg] * noise[1]
+        else:
+            state[oa + i - 3] = force[i - 3] + state[ba + i - 3] + params[sa] * noise[1]
+
+
+@jit
+def _walk(params, state, seed, c, noise):
+    """One step of both bias random walks (three normal pairs)."""
+    for k in range(3):
+        normal_pair(seed, c + k, noise)
+        state[SS_GYRO_BIAS + k] += params[SP_GYRO_WALK] * noise[0]
+        state[SS_ACC_BIAS + k] += params[SP_ACC_WALK] * noise[1]
+
+
+@jit
 def sensors_step(params, state, step, pos, specific_force, omega, n3):
     """Advance the sensors to physics step ``step`` (an integer-valued float) from the truth.
 
@@ -138,18 +165,10 @@ def sensors_step(params, state, step, pos, specific_force, omega, n3):
     seed = params[SP_SEED]
     noise = state[SS_NOISE : SS_NOISE + 2]
     c = step * _PAIRS_PER_STEP
-    _normals3(seed, c, noise, n3)
-    for i in range(3):
-        state[SS_OUT_GYRO + i] = omega[i] + state[SS_GYRO_BIAS + i] + params[SP_GYRO_SIGMA] * n3[i]
-    _normals3(seed, c + 2.0, noise, n3)
-    for i in range(3):
-        state[SS_GYRO_BIAS + i] += params[SP_GYRO_WALK] * n3[i]
-    _normals3(seed, c + 4.0, noise, n3)
-    for i in range(3):
-        state[SS_OUT_ACC + i] = specific_force[i] + state[SS_ACC_BIAS + i] + params[SP_ACC_SIGMA] * n3[i]
-    _normals3(seed, c + 6.0, noise, n3)
-    for i in range(3):
-        state[SS_ACC_BIAS + i] += params[SP_ACC_WALK] * n3[i]
+    _imu_noise(params, state, seed, c, noise, SP_GYRO_SIGMA, omega, SS_GYRO_BIAS, SS_OUT_GYRO, SP_ACC_SIGMA,
+               specific_force, SS_ACC_BIAS, SS_OUT_ACC)
+    if step % WALK_EVERY == 0.0:  # the biases walk every WALK_EVERY steps (a step of walk * sqrt(WALK_EVERY dt))
+        _walk(params, state, seed, c + 3.0, noise)
     if step % params[SP_BARO_EVERY] == 0.0:
         normal_pair(seed, c + 8.0, noise)
         state[SS_OUT_BARO] = -pos[2] + params[SP_BARO_SIGMA] * noise[0]
