@@ -17,7 +17,9 @@ from typing import Literal
 import numpy as np
 
 from sitl import kernel as K
-from sitl import rigid_body
+from sitl import rigid_body, sensors
+from sitl.estimator import EP_ON
+from sitl.estimator_io import estimator_arrays
 from sitl.physics import Q_EUL, Q_POS, Q_VEL, R_HEADING, R_X, R_Y, dryden_gust, paper_disturbance
 
 from .control import loop as C
@@ -48,6 +50,7 @@ class SimResult:
     log: np.ndarray  # (n_log, n_vehicles, kernel.L_N)
     command_variation: np.ndarray  # (n_vehicles, control.loop.MET_N) accumulated |delta| of commands
     wall_time_s: float
+    estimated: bool = False  # the quads flew on an onboard estimator (log L_EST_* differ from the truth)
 
     @property
     def realtime_factor(self) -> float:
@@ -92,8 +95,24 @@ def _plant_arrays(mission: Mission, loop: FormationLoop, arr: K.KernelArrays, n_
     rover_plant_params = np.tile(rover_plant, (nr, 1)) if nr else np.zeros((0, UGV_N))
     rows = rigid_body.plant_rows(plant, airframe, mission.plant.profile, mission.plant.realistic,
                                  mission.disturbance.gust, seed, nq, dt)
+    sens_params, sens, est_params, est = _sensor_arrays(mission, nq, seed, dt)
     return K.PlantArrays(arr.quad_x, rows, quad_dist, quad_ground, loop.att_gains,
-                         np.zeros((nq, 3, STATE_N)), arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work)
+                         np.zeros((nq, 3, STATE_N)), arr.rover_x, rover_plant_params, rover_dist, arr.act, arr.work,
+                         sens_params, sens, est_params, est)
+
+
+def _sensor_arrays(mission: Mission, nq: int, seed: int, dt: float) -> tuple[np.ndarray, ...]:
+    """Each quad's sensors (its own stream) and estimator on the realistic profile; disabled on the paper one."""
+    cfg = mission.plant.realistic
+    realistic = mission.plant.profile == "realistic" and cfg.estimator.enabled
+    sens_params = np.zeros((nq, sensors.SP_N))
+    if realistic:
+        for q in range(nq):
+            sens_params[q] = sensors.sensor_params(cfg.sensors, sensors.sensor_seed(seed, q), dt)
+    est_params, est = estimator_arrays(nq, cfg.estimator if realistic else None, cfg.sensors, dt,
+                                       mission.airframe.model_vector())
+    return sens_params, np.zeros((nq, sensors.SS_N)), est_params, est
+
 
 
 def _place_vehicles(mission: Mission, loop: FormationLoop, arr: K.KernelArrays) -> np.ndarray:
@@ -124,6 +143,8 @@ def _log_start(arr: K.KernelArrays, loop: FormationLoop, meas0: np.ndarray) -> N
     arr.log[0, :, K.L_EUL:K.L_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
     arr.log[0, :, K.L_REF_POS:K.L_REF_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
     arr.log[0, :, K.L_SP:K.L_SP + C.SP_N] = loop.sp
+    arr.log[0, :, K.L_EST_POS:K.L_EST_POS + 3] = meas0[:, C.M_POS:C.M_POS + 3]
+    arr.log[0, :, K.L_EST_EUL:K.L_EST_EUL + 3] = meas0[:, C.M_EUL:C.M_EUL + 3]
 
 
 def simulate(mission: Mission, *, controller: str | None = None, gains: str | None = None,
@@ -176,6 +197,7 @@ def simulate(mission: Mission, *, controller: str | None = None, gains: str | No
         names=[v.name for v in vehicles], kinds=[v.type for v in vehicles], followed=[v.follow for v in vehicles],
         offsets=[v.offset_m for v in vehicles], t=np.arange(log.shape[0]) * log_every * dt, log=log,
         command_variation=loop.variation.copy(), wall_time_s=wall,
+        estimated=bool(np.any(plant_arrays.est_params[:, EP_ON] > 0.0)),
     )
 
 

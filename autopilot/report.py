@@ -107,6 +107,12 @@ SUMMARY_ROWS = (
 DISTURBANCE_ROWS = 2  # the first two rows are about the disturbance
 
 
+ESTIMATE_ROWS = (  # the realistic profile: what the companion believed, and the estimator's own error
+    (label("est. max e_xy after onset", "mm"), lambda v: error_mm(v["estimated"]["max_xy_error_after_disturbance_m"])),
+    (label("estimator max err_xy", "mm"), lambda v: error_mm(v["estimator"]["max_xy_error_m"])),
+)
+
+
 def summary_table(results: dict[str, dict], *, disturbed: bool = True) -> Table:
     controllers = list(results)
     title = "after the disturbance onset / over the run" if disturbed else f"over the run ({NO_DISTURBANCE})"
@@ -118,9 +124,11 @@ def summary_table(results: dict[str, dict], *, disturbed: bool = True) -> Table:
     names = list(next(iter(results.values()))["vehicles"])
     rows = SUMMARY_ROWS if disturbed else SUMMARY_ROWS[DISTURBANCE_ROWS:]
     for name in names:
-        for k, (text, fmt) in enumerate(rows):
+        estimated = all("estimated" in results[c]["vehicles"][name] for c in controllers)
+        shown = rows + (ESTIMATE_ROWS if estimated and disturbed else ())  # the first rows: the true error
+        for k, (text, fmt) in enumerate(shown):
             table.add_row(name if k == 0 else "", text, *[fmt(results[c]["vehicles"][name]) for c in controllers],
-                          end_section=k == len(rows) - 1)
+                          end_section=k == len(shown) - 1)
     table.add_row("formation", label("rms offset error", "mm"),
                   *[error_mm(results[c]["formation"]["rms_offset_error_m"]) for c in controllers])
     return table
