@@ -14,7 +14,7 @@ from . import registry
 from .formation import REF_ACC, REF_POS, REF_VEL
 from .loop import M_POS, M_VEL
 from .params import GainSet
-from .pid import pid_cascade
+from .pid import pid_cascade_limited
 from .position import position_smc
 from .smc import AXIS_N, STATE_D_HAT, STATE_N, STATE_V
 
@@ -22,18 +22,19 @@ PID_STATE_N = 2  # per axis: velocity-error integral, previous error
 
 
 @registry.position_step
-def smc_step(meas, ref, state, gains, dt, active, acc_out):
+def smc_step(meas, ref, state, gains, model, limits, dt, active, acc_out):
     """(42), (34) on every axis; ``state``: 3 x [v, D_hat], ``gains``: 3 packed axes."""
     position_smc(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
-                 ref[REF_ACC:REF_ACC + 3], state.reshape((3, STATE_N)), gains.reshape((3, AXIS_N)), dt, active,
-                 acc_out)
+                 ref[REF_ACC:REF_ACC + 3], state.reshape((3, STATE_N)), gains.reshape((3, AXIS_N)), model, limits,
+                 dt, active, acc_out)
 
 
 @registry.position_step
-def pid_step(meas, ref, state, gains, dt, active, acc_out):
+def pid_step(meas, ref, state, gains, model, limits, dt, active, acc_out):
     """Position P -> velocity PID; ``state``: 3 x [integral, previous error]."""
-    pid_cascade(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
-                ref[REF_ACC:REF_ACC + 3], state.reshape((3, PID_STATE_N)), gains, dt, active, acc_out)
+    pid_cascade_limited(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
+                        ref[REF_ACC:REF_ACC + 3], state.reshape((3, PID_STATE_N)), gains, model, limits, dt, active,
+                        acc_out)
 
 
 def _ansts_gains(gain_set: GainSet) -> np.ndarray:

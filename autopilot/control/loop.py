@@ -138,7 +138,7 @@ def companion_step(k_ctrl, dt_ctrl, position_step, loops, meas):
             q = kidx[v]
             for i in range(M_N):  # the step takes C-contiguous rows; meas may be the kernel's strided delay line
                 m_row[i] = m[i]
-            position_step(m_row, ref, ctrl_state[q], ctrl_gains[q], dt_ctrl, True, acc)
+            position_step(m_row, ref, ctrl_state[q], ctrl_gains[q], nominal[q], limits[q], dt_ctrl, True, acc)
             for i in range(3):
                 cmd_acc[v, i] = acc[i]
             u1 = thrust_attitude(acc, m[M_EUL + 2], nominal[q], limits[q], att_out)

@@ -148,6 +148,10 @@ class AxisGains:
     kd_lin: float = 0.0  # linear reaching term (Moreno's generalised super twisting); not in the paper
     terminal: bool = True  # ablation: false drops the terminal term (a linear surface with the same k_e)
     twisting: bool = True  # ablation: false drops the super-twisting terms sig(S)^0.5 and v
+    # m (rad): the error entering the surface is clamped to +-e_max (0: no clamp), docs/control.md "saturation"
+    e_max: float = 0.0
+    # conditional integration of v and D_hat while the position command is tilt/thrust limited
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         if not self.k_ed > 0.0:
@@ -160,7 +164,7 @@ class AxisGains:
             raise ValueError(f"d_min must be <= d_max, got {self.d_min} > {self.d_max}")
         if self.adaptation not in _ADAPTATION_CODES:
             raise ValueError(f"adaptation must be '69', '45' or 'off', got {self.adaptation!r}")
-        for name in ("k_e", "k_term", "kd_sqrt", "kd_int", "zeta", "v_limit", "kd_lin"):
+        for name in ("k_e", "k_term", "kd_sqrt", "kd_int", "zeta", "v_limit", "kd_lin", "e_max"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
@@ -200,6 +204,8 @@ class AxisGains:
         g[smc.AXIS_KD_LIN] = self.kd_lin
         g[smc.AXIS_TERMINAL] = 1.0 if self.terminal else 0.0
         g[smc.AXIS_TWISTING] = 1.0 if self.twisting else 0.0
+        g[smc.AXIS_E_MAX] = self.e_max
+        g[smc.AXIS_ANTI_WINDUP] = 1.0 if self.anti_windup else 0.0
         return g
 
 
@@ -259,12 +265,15 @@ class PidGains:
     xy_vel_max: float = field(default=12.0, metadata={"gt": 0.0})
     z_vel_max: float = field(default=3.0, metadata={"gt": 0.0})  # MPC_Z_VEL_MAX_UP/DN
     integrator_limit: float = field(default=8.0, metadata={"ge": 0.0})  # m/s^2 on the integral terms
+    # PX4's anti-windup of the velocity integrals while the command is tilt/thrust limited
+    anti_windup: bool = True
 
     def pack(self) -> np.ndarray:
         return np.array(
             [
                 self.xy_p, self.z_p, self.xy_vel_p, self.xy_vel_i, self.xy_vel_d, self.z_vel_p,
                 self.z_vel_i, self.z_vel_d, self.xy_vel_max, self.z_vel_max, self.integrator_limit,
+                1.0 if self.anti_windup else 0.0,
             ]
         )
 
@@ -371,8 +380,10 @@ _TUNED_POSITION_AXIS = AxisGains(
     k_e=3.0, k_ed=1.0, k_term=1.5, gamma=0.5, kd_sqrt=1.0, kd_int=2.0, kd_lin=6.0, zeta=9.0, implicit=True,
 ).guard_for_slope(1.0)
 TUNED_POSITION = PositionGains(x=_TUNED_POSITION_AXIS, y=_TUNED_POSITION_AXIS, z=_TUNED_POSITION_AXIS)
+# e_max: a roll/pitch error beyond 0.05 rad enters the surface clamped, so a large tilt step is flown
+# at a bounded rate the rotors can stop (docs/control.md, "Saturation and anti-windup").
 _TUNED_TILT_AXIS = AxisGains(
-    k_e=60.0, k_ed=1.0, k_term=30.0, gamma=0.5, kd_sqrt=10.0, kd_int=5.0, kd_lin=120.0, implicit=True,
+    k_e=60.0, k_ed=1.0, k_term=30.0, gamma=0.5, kd_sqrt=10.0, kd_int=5.0, kd_lin=120.0, implicit=True, e_max=0.05,
 ).guard_for_slope(1.0)
 TUNED_ATTITUDE = AttitudeGains(
     roll=_TUNED_TILT_AXIS,

@@ -12,7 +12,7 @@ import math
 
 from ._jit import jit
 from .params import QUAD_GRAVITY, QUAD_MASS, QUAD_ROTOR_MAX
-from .smc import sts_axis
+from .smc import sts_axis_limited
 
 # Packed thrust limits (see ``ThrustLimits``).
 LIM_TILT_MAX = 0
@@ -22,11 +22,84 @@ LIM_N = 3
 
 
 @jit
-def position_smc(pos, vel, ref_pos, ref_vel, ref_acc, state, gains, dt, adapt, out_acc):
-    """Desired NED acceleration from the (terminal) super-twisting SMC of each axis: (42), (34)."""
+def position_smc(pos, vel, ref_pos, ref_vel, ref_acc, state, gains, model, limits, dt, adapt, out_acc):
+    """Desired NED acceleration from the (terminal) super-twisting SMC of each axis: (42), (34).
+
+    Saturation-aware: the law is first evaluated without integrating, the command is passed
+    through the limits ``thrust_attitude`` will apply (``saturation``), and only then are the
+    integrals advanced, each axis told whether (and in which direction) its command is cut
+    (conditional integration, ``smc.sts_axis_limited``).  Unsaturated this is the plain law.
+    """
     for i in range(3):
-        u, _ = sts_axis(pos[i] - ref_pos[i], vel[i] - ref_vel[i], ref_acc[i], state[i], gains[i], dt, adapt)
+        u, _ = sts_axis_limited(pos[i] - ref_pos[i], vel[i] - ref_vel[i], ref_acc[i], state[i], gains[i], dt,
+                                False, 0.0)
         out_acc[i] = u
+    if not adapt:
+        return
+    sat_x, sat_y, sat_z = saturation(out_acc, model, limits)
+    sats = (sat_x, sat_y, sat_z)
+    for i in range(3):
+        sts_axis_limited(pos[i] - ref_pos[i], vel[i] - ref_vel[i], ref_acc[i], state[i], gains[i], dt, True, sats[i])
+
+
+@jit
+def _limits_of(acc, model, limits):
+    """``(fz, fz_raw, a_h, a_h_max)``: the vertical specific force the rotors are asked for, clamped
+    to the thrust range (and before the clamp), the horizontal demand and the bound it is scaled
+    to (tilt limit, and what the thrust left by the vertical demand allows): vertical first, as PX4."""
+    m = model[QUAD_MASS]
+    g = model[QUAD_GRAVITY]
+    thrust_full = 4.0 * model[QUAD_ROTOR_MAX]
+    thrust_min = limits[LIM_THRUST_MIN] * thrust_full
+    thrust_max = limits[LIM_THRUST_MAX] * thrust_full
+    ax = acc[0]
+    ay = acc[1]
+    fz_raw = g - acc[2]  # vertical specific force demanded from the rotors
+    fz = fz_raw
+    fz_min = thrust_min / m
+    if fz < fz_min:
+        fz = fz_min
+    fz_max = thrust_max / m
+    if fz > fz_max:
+        fz = fz_max
+    a_h = math.sqrt(ax * ax + ay * ay)
+    a_h_max = fz * math.tan(limits[LIM_TILT_MAX])
+    a_h_thrust = math.sqrt(max(fz_max * fz_max - fz * fz, 0.0))
+    if a_h_thrust < a_h_max:
+        a_h_max = a_h_thrust
+    return fz, fz_raw, a_h, a_h_max
+
+
+@jit
+def saturation(acc, model, limits):
+    """Which way ``thrust_attitude`` cuts each axis of ``acc``: +1 the realised acceleration is below
+    the command on that axis, -1 above, 0 not limited (the anti-windup's ``saturated``)."""
+    fz, fz_raw, a_h, a_h_max = _limits_of(acc, model, limits)
+    sat_x = 0.0
+    sat_y = 0.0
+    if a_h > a_h_max:
+        sat_x = 1.0 if acc[0] > 0.0 else (-1.0 if acc[0] < 0.0 else 0.0)
+        sat_y = 1.0 if acc[1] > 0.0 else (-1.0 if acc[1] < 0.0 else 0.0)
+    sat_z = 0.0
+    if fz_raw > fz:  # more upward thrust asked than available: a_z (down) realised above the command
+        sat_z = -1.0
+    elif fz_raw < fz:
+        sat_z = 1.0
+    return sat_x, sat_y, sat_z
+
+
+@jit
+def limit_acceleration(acc, model, limits):
+    """The acceleration ``thrust_attitude`` realises for the command ``acc``: ``(a_n, a_e, a_d)``."""
+    fz, fz_raw, a_h, a_h_max = _limits_of(acc, model, limits)
+    ax = acc[0]
+    ay = acc[1]
+    if a_h > a_h_max:
+        scale = a_h_max / a_h
+        ax *= scale
+        ay *= scale
+    az = acc[2] if fz == fz_raw else model[QUAD_GRAVITY] - fz  # exactly the command when not clamped
+    return ax, ay, az
 
 
 @jit
@@ -40,24 +113,11 @@ def thrust_attitude(acc, yaw, model, limits, out):
     thrust_normalized)`` and returns U1 [N].
     """
     m = model[QUAD_MASS]
-    g = model[QUAD_GRAVITY]
     thrust_full = 4.0 * model[QUAD_ROTOR_MAX]
     thrust_min = limits[LIM_THRUST_MIN] * thrust_full
-    thrust_max = limits[LIM_THRUST_MAX] * thrust_full
+    fz, _, a_h, a_h_max = _limits_of(acc, model, limits)
     ax = acc[0]
     ay = acc[1]
-    fz = g - acc[2]  # vertical specific force demanded from the rotors
-    fz_min = thrust_min / m
-    if fz < fz_min:
-        fz = fz_min
-    fz_max = thrust_max / m
-    if fz > fz_max:
-        fz = fz_max
-    a_h = math.sqrt(ax * ax + ay * ay)
-    a_h_max = fz * math.tan(limits[LIM_TILT_MAX])
-    a_h_thrust = math.sqrt(max(fz_max * fz_max - fz * fz, 0.0))
-    if a_h_thrust < a_h_max:
-        a_h_max = a_h_thrust
     if a_h > a_h_max:
         scale = a_h_max / a_h
         ax *= scale

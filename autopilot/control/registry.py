@@ -9,12 +9,15 @@ reports and the plots read this registry; adding a controller is one module and 
 
 The step contract (``STEP_SIG``), every array 1D C-contiguous float64::
 
-    step(meas_row, ref_row, state_row, gains_row, dt, active, acc_out) -> None
+    step(meas_row, ref_row, state_row, gains_row, model_row, limits_row, dt, active, acc_out) -> None
 
 ``meas_row``: one ``loop.M_*`` row; ``ref_row``: one ``formation.REF_*`` row; ``state_row``: the
 quad's ``state_n`` state entries, advanced by ``dt`` when ``active``; ``gains_row``: what
-``pack_gains`` built; ``acc_out`` (3,): the desired NED acceleration, turned into attitude and
-thrust by (48)-(54).  Decorate it with ``position_step`` (numba first-class function).
+``pack_gains`` built; ``model_row``, ``limits_row``: the quad's nominal model (``params.QUAD_*``)
+and the tilt/thrust limits (``position.LIM_*``) that (48)-(54) will apply to the command, so that a
+controller can keep its integrators from winding up while it is saturated
+(``position.saturation``); ``acc_out`` (3,): the desired NED acceleration, turned into attitude
+and thrust by (48)-(54).  Decorate it with ``position_step`` (numba first-class function).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ if ENABLED:
     from numba import types as _types
 
     _ROW = _types.float64[::1]
-    STEP_SIG = _types.void(_ROW, _ROW, _ROW, _ROW, _types.float64, _types.boolean, _ROW)
+    STEP_SIG = _types.void(_ROW, _ROW, _ROW, _ROW, _ROW, _ROW, _types.float64, _types.boolean, _ROW)
 else:
     STEP_SIG = None
 

@@ -50,7 +50,9 @@ AXIS_IMPLICIT = 12  # 1: implicit (backward Euler) discretisation of the sig(S)^
 AXIS_KD_LIN = 13  # linear reaching term on S (generalised super twisting); 0 in the paper
 AXIS_TERMINAL = 14  # ablation: 1 terminal term on, 0 off (linear surface with the same k_e)
 AXIS_TWISTING = 15  # ablation: 1 super twisting on, 0 off (no sig(S)^0.5 term, no integral v)
-AXIS_N = 16
+AXIS_E_MAX = 16  # error clamp: |e| > e_max enters the surface as sign(e) e_max (0: no clamp)
+AXIS_ANTI_WINDUP = 17  # 1: conditional integration of v and D_hat while the command is saturated
+AXIS_N = 18
 
 # State vector of one axis.
 STATE_V = 0
@@ -130,14 +132,51 @@ def project(d_hat, rate, d_min, d_max):
 
 @jit
 def sts_axis(e, e_dot, ref_acc, state, g, dt, adapt):
-    """One step of the adaptive (terminal) super-twisting law of one axis.
+    """One step of the adaptive (terminal) super-twisting law of one axis, unsaturated command.
 
     Returns ``(u, S)``: the commanded second derivative (plant ``q'' = u + d``) and the sliding
     variable.  ``state = [v, D_hat]`` is advanced by ``dt`` (forward Euler) when ``adapt`` is true;
     ``adapt = False`` evaluates the law without integrating (e.g. while disarmed).
     """
+    return sts_axis_limited(e, e_dot, ref_acc, state, g, dt, adapt, 0.0)
+
+
+@jit
+def hold_increment(rate, saturated):
+    """Conditional integration: 0 when ``rate`` would drive the command further into saturation.
+
+    ``saturated`` > 0: the command u is above what the vehicle realises (limited from above);
+    < 0: below; 0: not saturated.  v and D_hat enter u with a + sign, so an increment of the
+    same sign as ``saturated`` only winds up.
+    """
+    if saturated > 0.0 and rate > 0.0:
+        return 0.0
+    if saturated < 0.0 and rate < 0.0:
+        return 0.0
+    return rate
+
+
+@jit
+def sts_axis_limited(e, e_dot, ref_acc, state, g, dt, adapt, saturated):
+    """``sts_axis`` that knows whether its command is saturated (``hold_increment``'s sign).
+
+    With ``AXIS_ANTI_WINDUP`` on, the integrals v and D_hat do not integrate in the direction that
+    deepens the saturation (conditional integration); with ``saturated = 0`` or the switch off this
+    is exactly ``sts_axis``.  ``AXIS_E_MAX > 0`` bounds the error that enters the surface: beyond it
+    the surface reads ``sign(e) e_max`` (and its derivative 0), so S = 0 is an approach at the
+    bounded speed ``(k_e e_max + k_t sig(e_max)^gamma) / k_ed`` -- a saturation-aware reference.
+    """
     k_e = g[AXIS_K_E]
     k_ed = g[AXIS_K_ED]
+    e_max = g[AXIS_E_MAX]
+    e_dot_e = e_dot  # the rate of the error terms of S (0 where the clamp holds them)
+    if e_max > 0.0:
+        if e > e_max:
+            e = e_max
+            e_dot_e = 0.0
+        elif e < -e_max:
+            e = -e_max
+            e_dot_e = 0.0
     k_t = g[AXIS_K_TERM] if g[AXIS_TERMINAL] != 0.0 else 0.0
     if k_t != 0.0:
         f, df = terminal(e, g[AXIS_GAMMA], g[AXIS_GUARD])
@@ -155,19 +194,20 @@ def sts_axis(e, e_dot, ref_acc, state, g, dt, adapt):
     if twisting:
         u = (
             ref_acc
-            - (k_e / k_ed) * e_dot
-            - (k_t / k_ed) * df * e_dot
+            - (k_e / k_ed) * e_dot_e
+            - (k_t / k_ed) * df * e_dot_e
             - (g[AXIS_KD_SQRT] / k_ed) * s_half
             - (g[AXIS_KD_LIN] / k_ed) * s
             + v
             + d_hat
         )
     else:
-        u = ref_acc - (k_e / k_ed) * e_dot - (k_t / k_ed) * df * e_dot - (g[AXIS_KD_LIN] / k_ed) * s + d_hat
+        u = ref_acc - (k_e / k_ed) * e_dot_e - (k_t / k_ed) * df * e_dot_e - (g[AXIS_KD_LIN] / k_ed) * s + d_hat
     if adapt:
+        hold = saturated if g[AXIS_ANTI_WINDUP] != 0.0 else 0.0
         if twisting:
             v_limit = g[AXIS_V_LIMIT]
-            v = v - (g[AXIS_KD_INT] / k_ed) * sgn(s) * dt
+            v = v + hold_increment(-(g[AXIS_KD_INT] / k_ed) * sgn(s), hold) * dt
             if v > v_limit:
                 v = v_limit
             elif v < -v_limit:
@@ -182,6 +222,7 @@ def sts_axis(e, e_dot, ref_acc, state, g, dt, adapt):
             else:
                 rate = -zeta * s / k_ed  # (69) on the normalised surface S / k_ed
             rate = project(d_hat, rate, g[AXIS_D_MIN], g[AXIS_D_MAX])
+            rate = hold_increment(rate, hold)
             d_hat = d_hat + rate * dt
             d_hat = min(max(d_hat, g[AXIS_D_MIN]), g[AXIS_D_MAX])
             state[STATE_D_HAT] = d_hat

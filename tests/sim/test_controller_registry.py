@@ -32,7 +32,7 @@ TRACKING_BOUND_M = 0.02  # |e_x|, |e_y| of every quad at the report time, 5 s
 
 
 @registry.position_step
-def pd_step(meas, ref, state, gains, dt, active, acc_out):
+def pd_step(meas, ref, state, gains, model, limits, dt, active, acc_out):
     """a = a_ref + kp (p_ref - p) + kd (v_ref - v); no state."""
     for i in range(3):
         acc_out[i] = (ref[REF_ACC + i] + gains[0] * (ref[REF_POS + i] - meas[M_POS + i])
