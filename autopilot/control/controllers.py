@@ -32,9 +32,9 @@ def smc_step(meas, ref, state, gains, model, limits, dt, active, acc_out):
 @registry.position_step
 def pid_step(meas, ref, state, gains, model, limits, dt, active, acc_out):
     """Position P -> velocity PID; ``state``: 3 x [integral, previous error]."""
-    pid_cascade_limited(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3], ref[REF_VEL:REF_VEL + 3],
-                        ref[REF_ACC:REF_ACC + 3], state.reshape((3, PID_STATE_N)), gains, model, limits, dt, active,
-                        acc_out)
+    pid_cascade_limited(meas[M_POS:M_POS + 3], meas[M_VEL:M_VEL + 3], ref[REF_POS:REF_POS + 3],
+                        ref[REF_VEL:REF_VEL + 3], ref[REF_ACC:REF_ACC + 3], state.reshape((3, PID_STATE_N)), gains,
+                        model, limits, dt, active, acc_out)
 
 
 def _ansts_gains(gain_set: GainSet) -> np.ndarray:

@@ -148,10 +148,8 @@ class AxisGains:
     kd_lin: float = 0.0  # linear reaching term (Moreno's generalised super twisting); not in the paper
     terminal: bool = True  # ablation: false drops the terminal term (a linear surface with the same k_e)
     twisting: bool = True  # ablation: false drops the super-twisting terms sig(S)^0.5 and v
-    # m (rad): the error entering the surface is clamped to +-e_max (0: no clamp), docs/control.md "saturation"
-    e_max: float = 0.0
-    # conditional integration of v and D_hat while the position command is tilt/thrust limited
-    anti_windup: bool = True
+    e_max: float = 0.0  # error clamp: |e| beyond it enters the surface as +-e_max (0: none); m or rad
+    anti_windup: bool = True  # no integration of v, D_hat deeper into a tilt/thrust limit (position axes)
 
     def __post_init__(self) -> None:
         if not self.k_ed > 0.0:
@@ -265,8 +263,7 @@ class PidGains:
     xy_vel_max: float = field(default=12.0, metadata={"gt": 0.0})
     z_vel_max: float = field(default=3.0, metadata={"gt": 0.0})  # MPC_Z_VEL_MAX_UP/DN
     integrator_limit: float = field(default=8.0, metadata={"ge": 0.0})  # m/s^2 on the integral terms
-    # PX4's anti-windup of the velocity integrals while the command is tilt/thrust limited
-    anti_windup: bool = True
+    anti_windup: bool = True  # PX4's anti-windup of the velocity integrals at the tilt/thrust limits
 
     def pack(self) -> np.ndarray:
         return np.array(
