@@ -377,10 +377,10 @@ _TUNED_POSITION_AXIS = AxisGains(
     k_e=3.0, k_ed=1.0, k_term=1.5, gamma=0.5, kd_sqrt=1.0, kd_int=2.0, kd_lin=6.0, zeta=9.0, implicit=True,
 ).guard_for_slope(1.0)
 TUNED_POSITION = PositionGains(x=_TUNED_POSITION_AXIS, y=_TUNED_POSITION_AXIS, z=_TUNED_POSITION_AXIS)
-# e_max: a roll/pitch error beyond 0.05 rad enters the surface clamped, so a large tilt step is flown
-# at a bounded rate the rotors can stop (docs/control.md, "Saturation and anti-windup").
+# No roll/pitch error clamp (e_max = 0): 0.05 rad makes 50 deg tilt steps flyable but costs the
+# follower loops their margin at 20-30 ms of link delay (docs/control.md, "Saturation and anti-windup").
 _TUNED_TILT_AXIS = AxisGains(
-    k_e=60.0, k_ed=1.0, k_term=30.0, gamma=0.5, kd_sqrt=10.0, kd_int=5.0, kd_lin=120.0, implicit=True, e_max=0.05,
+    k_e=60.0, k_ed=1.0, k_term=30.0, gamma=0.5, kd_sqrt=10.0, kd_int=5.0, kd_lin=120.0, implicit=True,
 ).guard_for_slope(1.0)
 TUNED_ATTITUDE = AttitudeGains(
     roll=_TUNED_TILT_AXIS,

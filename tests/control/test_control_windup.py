@@ -57,16 +57,18 @@ def test_the_same_run_does_not_recover_with_the_anti_windup_off() -> None:
     assert np.max(np.abs(d_hat)) > 0.9 * TUNED_POSITION.x.d_max  # wound up to the projection bound
 
 
-# A diagonal 4.6 m start with a stiffer plant (a campaign draw, `formation sweep` row 60 of the
-# initial-error family at 50 deg): the 50 deg tilt step overshoots to ~64 deg without the roll/pitch
-# error clamp, the altitude loop takes all the thrust, and the vehicle tumbles.
+# A diagonal 4.6 m start with a stiffer plant (a campaign draw, `formation sweep` row 60 of a
+# 50 deg initial-error family): the 50 deg tilt step overshoots to ~64 deg, the altitude loop takes
+# all the thrust (no attitude authority left: the rotors are at their maximum) and the vehicle
+# tumbles -- unless the roll/pitch error clamp ``e_max = 0.05`` rad bounds the attitude loop's rate
+# demand (an option, off in the tuned set: it costs the followers their link-delay margin).
 DIAGONAL = ["vehicles.leader.start_ned_m=[3.7912118391092795, -2.5714991987835623, -5.0]",
             "plant.a_scale=2.279826331430309", "plant.b_scale=1.4672684011434851", "seed=851852"]
 
 
 @pytest.mark.parametrize("clamp", [True, False])
 def test_the_roll_pitch_error_clamp_keeps_a_large_tilt_step_flyable(clamp: bool) -> None:
-    sets = [] if clamp else [f"gains.attitude.{a}.e_max=0.0" for a in ("roll", "pitch")]
+    sets = [f"gains.attitude.{a}.e_max=0.05" for a in ("roll", "pitch")] if clamp else []
     t, e_xy, _ = _fly(*DIAGONAL, *sets)
     assert (_settle(t, e_xy) < SETTLE_BOUND_S) == clamp
 
