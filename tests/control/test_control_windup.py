@@ -73,9 +73,10 @@ def test_the_roll_pitch_error_clamp_keeps_a_large_tilt_step_flyable(clamp: bool)
     assert (_settle(t, e_xy) < SETTLE_BOUND_S) == clamp
 
 
-def test_pid_recovers_from_3_m_at_the_50_deg_limit() -> None:
-    t, e_xy, _ = _fly(controller="pid")
-    assert _settle(t, e_xy) < SETTLE_BOUND_S
+@pytest.mark.parametrize("anti_windup", [True, False])
+def test_pid_recovers_from_3_m_at_the_50_deg_limit_only_with_its_anti_windup(anti_windup: bool) -> None:
+    t, e_xy, _ = _fly(f"gains.pid.anti_windup={str(anti_windup).lower()}", controller="pid")
+    assert (_settle(t, e_xy) < SETTLE_BOUND_S) == anti_windup  # measured: 2.55 s; off: 11 m away, flipped
 
 
 def test_conditional_integration_holds_only_the_increments_that_deepen_the_saturation() -> None:
