@@ -16,6 +16,11 @@ Ablation switches (entries of the gains vector, so one compiled kernel runs ever
 ``AXIS_TWISTING = 0`` drops ``sig(S)^0.5`` and ``v`` (v stays 0; law (45) still reads tau1, tau2 from
 the gains), ``AXIS_ADAPT_LAW = ADAPT_OFF`` keeps D_hat at 0.
 
+Saturation (docs/control.md, "Saturation and anti-windup"): ``sts_axis_limited`` takes the sign
+of the cut (48)-(54) make to this axis's command; with ``AXIS_ANTI_WINDUP`` on, v and D_hat do not
+integrate deeper into it (conditional integration).  ``AXIS_E_MAX > 0`` clamps the error that enters
+the surface.  Both leave the unsaturated law bit for bit as it was.
+
 ``sig(x)^p = |x|^p sign(x)`` for every fractional power of a signed quantity.  The terminal term
 ``sig(e)^gamma`` is replaced inside a guard band ``|e| < guard`` by the odd cubic that matches it in
 value and slope at ``|e| = guard`` (a C1 blend), so that its derivative ``dsig`` -- singular as
