@@ -24,7 +24,7 @@ import asyncio
 import logging
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -160,6 +160,7 @@ class SitlServer:
         self._readable = asyncio.Event()
         self._readers: list[int] = []
         self._advancing = False
+        self.on_tick: Callable[[int], None] | None = None  # called with the tick count after each tick's telemetry
 
     def _build(self, index: int, spec: VehicleSpec) -> SimVehicle:
         cfg = self.config
@@ -250,6 +251,11 @@ class SitlServer:
             for endpoint in v.endpoints:
                 endpoint.close()
 
+    @property
+    def clock_task(self) -> asyncio.Task[None] | None:
+        """The task pacing a RealTime or NetworkLockstep clock (None in Lockstep or before ``start``)."""
+        return self._task
+
     async def __aenter__(self) -> SitlServer:
         await self.start()
         return self
@@ -320,6 +326,8 @@ class SitlServer:
             if v.gcs is not None:
                 v.gcs.receive()
         self._tick()
+        if self.on_tick is not None:
+            self.on_tick(self.clock.ticks)
 
     async def step(self, ticks: int = 1) -> None:
         """Lockstep: run ``ticks`` ticks, each taking in what the sockets hold at its start."""

@@ -1,17 +1,18 @@
-"""The bundled SITL as `formation fly`'s default vehicles (the only companion module importing sitl).
+"""The bundled SITL as `formation fly`'s default vehicles (with ``sitl_process``, the companion's only imports of sitl).
 
-``bundled_vehicles(mission, ...)`` starts the mission's vehicles in this process on loopback --
-vehicle i sends to a free port block (``udpin://127.0.0.1:BASE+i`` on our side, PX4's
-convention) -- with the mission's plant, the chosen gain set's onboard attitude loop and the
-requested link faults (both directions), and yields what the companion needs: one ``Target`` per
-vehicle (its connection records a .tlog), the clock, the local origins (each vehicle's start), the
-hook that starts the paper disturbance at mission t = 0 and that disturbance for the plots.
+``bundled_vehicles(mission, ...)`` starts the mission's vehicles on loopback -- vehicle i sends
+to a free port block (``udpin://127.0.0.1:BASE+i`` on our side, PX4's convention) -- with the
+mission's plant, the chosen gain set's onboard attitude loop and the requested link faults (both
+directions), and yields what the companion needs: one ``Target`` per vehicle (its connection
+records a .tlog), the clock, the local origins (each vehicle's start), the hook that starts the
+paper disturbance at mission t = 0 and that disturbance for the plots.
 
-Clocks: companion time is the simulation's.  Real time (``speedup`` times as fast): the SITL paces
-itself and the loop sleeps until the simulation reaches each deadline (``SimulationClock``), so a
-SITL that cannot keep up slows the whole flight down instead of falling behind the references.
-``lockstep``: simulation time advances only as the companion's clock sleeps (``LockstepClock``),
-so a flight is as fast as the CPU allows and repeatable.
+Clocks: companion time is the simulation's.  Real time (``speedup`` times as fast): the SITL runs
+in a process of its own (``sitl_process``: its own event loop and core, paced on its own clock)
+and the loop sleeps until the simulation reaches each deadline (``ProcessClock``), so a SITL that
+cannot keep up slows the whole flight down instead of falling behind the references.
+``lockstep``: the SITL runs in this process and simulation time advances only as the companion's
+clock sleeps (``LockstepClock``), so a flight is as fast as the CPU allows and repeatable.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import contextlib
 import dataclasses
 import heapq
 import itertools
+import logging
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,11 +50,14 @@ from sitl.faults import Faults, LinkFaults
 from sitl.physics import paper_disturbance
 from sitl.server import Ports, SitlServer
 
-from .clock import Clock
+from .clock import Clock, RealTimeClock
 from .recorder import Disturbance
 from .runner import Companion, FlyOptions, Target
+from .sitl_process import ProcessClock, SitlProcess, start_sitl_process
 from .targets import LOOPBACK, free_port_block
 from .vehicle_params import decode_param, encode_param
+
+log = logging.getLogger(__name__)
 
 PORT_ATTEMPTS = 20
 # In lockstep an ACK lost to --link-loss is re-asked soon (simulation time; PX4 disarms 10 s after
@@ -117,53 +122,39 @@ class LockstepClock:
                     await asyncio.sleep(0)
 
 
-class SimulationClock:
-    """Companion time = the real-time SITL's simulation time (``speedup`` x wall time while it keeps up).
-
-    The SITL slows down rather than bursting when the CPU cannot keep up (it drops its backlog);
-    on this clock the loop and its references slow down with it instead of running ahead of the
-    vehicles.  Sleeping waits in the event loop until shortly before the deadline (wall time),
-    then yields until the simulation has reached it.
-    """
-
-    def __init__(self, server: SitlServer, speedup: float, spin_s: float = 0.002) -> None:
-        self._server = server
-        self._speedup = speedup
-        self._spin_s = spin_s
-        self._half_tick = 0.5 * server.clock.tick_s
-        self.unix_epoch_s = server.clock.unix_epoch_us * 1e-6
-
-    def now(self) -> float:
-        return self._server.now_s
-
-    async def sleep(self, seconds: float) -> None:
-        """About ``seconds`` of simulation time (link's timers: no spin, they need no precision)."""
-        await asyncio.sleep(seconds / self._speedup)
-
-    async def sleep_until(self, t: float) -> None:
-        remaining = (t - self._server.now_s) / self._speedup
-        if remaining > self._spin_s:
-            await asyncio.sleep(remaining - self._spin_s)
-        while self._server.now_s < t - self._half_tick:  # noqa: ASYNC110 - spin to the tick, an Event would add latency
-            await asyncio.sleep(0)
-
-
 @dataclass
 class BundledVehicles:
-    server: SitlServer
+    server: SitlServer | None  # lockstep: the SITL in this process (real time: None, see ``process``)
     clock: Clock
     lockstep: bool
     targets: list[Target]
     origins: dict[str, tuple[float, float, float]]
     disturbance: Disturbance | None
     command_policy: CommandPolicy = LOCKSTEP_COMMAND_POLICY  # in lockstep
+    process: SitlProcess | None = None  # real time: the SITL's own process
+    companions: list[Companion] = dataclasses.field(default_factory=list)
 
     def companion(self, mission: Mission, options: FlyOptions) -> Companion:
         """The companion that flies ``mission`` with these vehicles (in lockstep: quick command retries)."""
         if self.lockstep:
             options = dataclasses.replace(options, command_policy=self.command_policy)
-        return Companion(mission, self.targets, self.clock, options, origins=self.origins, rover_point_reported=True,
-                         on_mission_start=self.start_disturbance, disturbance=self.disturbance)
+        companion = Companion(mission, self.targets, self.clock, options, origins=self.origins,
+                              rover_point_reported=True, on_mission_start=self.start_disturbance,
+                              disturbance=self.disturbance)
+        self.companions.append(companion)
+        return companion
+
+    async def stop_process(self) -> None:
+        """Stop the SITL process; its tick count and dropped ticks become an event of the flight."""
+        if self.process is None:
+            return
+        stats = await self.process.stop()
+        event = (f"bundled SITL process (pid {self.process.pid}): x{self.process.speedup:g} real time, "
+                 f"{stats.ticks} ticks, {stats.dropped_ticks} dropped (fell behind)")
+        if stats.dropped_ticks:
+            log.warning("%s", event)
+        for companion in self.companions:
+            companion.events.append(event)
 
     async def start_disturbance(self, companion: Companion) -> None:
         """Switch SIM_DIST_ON on in every quad at mission t = 0, re-sent each tick until it is echoed."""
@@ -220,30 +211,49 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
             gains=mission.gain_set(mission.resolve_gains("fly", gains)), tick_s=sitl_tick_s(rate_hz),
             ports=Ports(remote_base=base, local_base=0, remote_host=LOOPBACK, bind_host=LOOPBACK),
             signing_key=signing_key, allow=((identity.system_id, identity.component_id), QGC_PEER), **overrides)
-        server = SitlServer(specs, config)
-        clock: Clock = LockstepClock(server) if lockstep else SimulationClock(server, speedup)
+        stamp = _Stamps()
         async with contextlib.AsyncExitStack() as stack:
             try:
-                connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog", clock,
-                                             None if signing_key is None else Signing(signing_key, link_id=i),
+                connections = [await _listen(stack, f"udpin://{LOOPBACK}:{base + i}", out_dir / f"{s.name}.tlog",
+                                             stamp, None if signing_key is None else Signing(signing_key, link_id=i),
                                              identity)
                                for i, s in enumerate(specs)]
             except OSError:  # the block was taken meanwhile: another one
                 if attempt == PORT_ATTEMPTS - 1:
                     raise
                 continue
-            await server.start()
-            stack.push_async_callback(server.stop)
-            yield BundledVehicles(
-                server=server, clock=clock, lockstep=lockstep,
-                targets=[Target(s.name, c, v.sysid)
-                         for s, c, v in zip(specs, connections, server.vehicles, strict=True)],
+            server: SitlServer | None = None
+            process: SitlProcess | None = None
+            if lockstep:
+                server = SitlServer(specs, config)
+                stamp.clock = LockstepClock(server)
+                await server.start()
+                stack.push_async_callback(server.stop)
+            else:
+                process = await start_sitl_process(specs, config)
+                stamp.clock = ProcessClock(process)
+            bundled = BundledVehicles(
+                server=server, clock=stamp.clock, lockstep=lockstep, process=process,
+                targets=[Target(s.name, c, i + 1) for i, (s, c) in enumerate(zip(specs, connections, strict=True))],
                 origins={s.name: (s.start_ned_m[0], s.start_ned_m[1], mission.plant.ground_down_m) for s in specs},
                 disturbance=_paper_disturbance(mission.disturbance),
                 command_policy=dataclasses.replace(  # an ACK cannot come back sooner than a round trip
                     LOCKSTEP_COMMAND_POLICY, timeout_s=LOCKSTEP_COMMAND_POLICY.timeout_s + 2 * (latency_s + jitter_s)),
             )
+            if process is not None:
+                stack.push_async_callback(bundled.stop_process)
+            yield bundled
             return
+
+
+class _Stamps:
+    """The .tlog stamps: the flight's clock once the SITL is up, wall time before (its boot telemetry)."""
+
+    def __init__(self) -> None:
+        self.clock: Clock = RealTimeClock()
+
+    def __call__(self) -> float:
+        return self.clock.unix_epoch_s + self.clock.now()
 
 
 def _paper_disturbance(d: DisturbanceConfig) -> Disturbance | None:
@@ -254,9 +264,9 @@ def _paper_disturbance(d: DisturbanceConfig) -> Disturbance | None:
         t, d.onset_s, d.ramp_s, d.step_mps2, d.sine_amplitude_mps2, d.sine_rate_radps)] * 2)
 
 
-async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, clock: Clock,
+async def _listen(stack: contextlib.AsyncExitStack, url: str, tlog: Path, stamp: Callable[[], float],
                   signing: Signing | None = None, identity: Identity = COMPANION) -> Connection:
-    recorder = TlogRecorder(tlog, clock=lambda: clock.unix_epoch_s + clock.now())
+    recorder = TlogRecorder(tlog, clock=stamp)
     connection = await open_connection(url, identity=identity, recorder=recorder, signing=signing)
     stack.push_async_callback(connection.close)
     return connection
