@@ -142,6 +142,8 @@ class BundledVehicles:
                               rover_point_reported=True, on_mission_start=self.start_disturbance,
                               disturbance=self.disturbance)
         self.companions.append(companion)
+        if isinstance(self.clock, ProcessClock):
+            self.clock.on_sitl_exit.append(lambda error: _fail(companion, error))
         return companion
 
     async def stop_process(self) -> None:
@@ -150,7 +152,8 @@ class BundledVehicles:
             return
         stats = await self.process.stop()
         event = (f"bundled SITL process (pid {self.process.pid}): x{self.process.speedup:g} real time, "
-                 f"{stats.ticks} ticks, {stats.dropped_ticks} dropped (fell behind)")
+                 f"{stats.ticks} ticks, {stats.dropped_ticks} dropped (fell behind), CPU {stats.cpu_s:.1f} s "
+                 f"in {stats.wall_s:.1f} s")
         if stats.dropped_ticks:
             log.warning("%s", event)
         for companion in self.companions:
@@ -244,6 +247,13 @@ async def bundled_vehicles(mission: Mission, *, gains: str | None, rate_hz: floa
                 stack.push_async_callback(bundled.stop_process)
             yield bundled
             return
+
+
+def _fail(companion: Companion, error: Exception) -> None:
+    """End ``companion``'s flight with ``error`` (as a failed loop tick: it aborts, then raises it)."""
+    failure = companion.ticker.failure
+    if failure is not None and not failure.done():
+        failure.set_exception(error)
 
 
 class _Stamps:

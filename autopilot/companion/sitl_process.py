@@ -33,7 +33,8 @@ import signal
 import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -49,6 +50,7 @@ START_TIMEOUT_S = 120.0  # imports and numba's cached kernels; a cold cache comp
 STOP_TIMEOUT_S = 5.0
 NEVER = 2**62  # no wake-up wanted
 TICKS, WAKE_AT = 0, 1  # the shared int64 slots
+PROFILE_ENV = "MAVFORMATION_SITL_PROFILE"  # a path: the child runs under cProfile and writes its stats there
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]  # the child imports this very code
 
 
@@ -60,6 +62,8 @@ class SitlProcessError(FlightError):
 class SitlStats:
     dropped_ticks: int = 0
     ticks: int = 0
+    cpu_s: float = 0.0  # the child's CPU time from ready to stop
+    wall_s: float = 0.0
     exitcode: int | None = None
 
 
@@ -100,8 +104,11 @@ class SitlProcess:
         """Return once the child has run ``tick`` (woken by its pipe; raises if it exits)."""
         loop = asyncio.get_running_loop()
         while self.ticks < tick:
-            while self._wake.poll():  # stale wake-ups of earlier waits
-                self._wake.recv_bytes()
+            try:
+                while self._wake.poll():  # stale wake-ups of earlier waits
+                    self._wake.recv_bytes()
+            except (EOFError, OSError):  # the child closed it: it exited
+                raise self.dead_error() from None
             self._shared[WAKE_AT] = tick
             if self.ticks >= tick:
                 break
@@ -114,7 +121,7 @@ class SitlProcess:
             finally:
                 for fd in fds:
                     loop.remove_reader(fd)
-            if self.ticks < tick and not self._wake.poll() and self._status.poll():
+            if self.ticks < tick and self._status.poll():  # it sends nothing while it runs: EOF, it exited
                 raise self.dead_error()
         self._shared[WAKE_AT] = NEVER
 
@@ -224,8 +231,10 @@ async def start_sitl_process(specs: Sequence[VehicleSpec], config: SitlConfig,
 class ProcessClock:
     """Companion time = the SITL process's simulation time (``speedup`` x wall time while it keeps up).
 
-    As ``bundled.SimulationClock`` across the process boundary: ``now`` reads the child's tick count,
-    ``sleep_until`` waits (in epoll, no spin) until the child has run the tick of the deadline.
+    ``now`` reads the child's tick count, ``sleep_until`` waits (in epoll, no spin) until the child
+    has run the tick of the deadline.  If the child exits meanwhile, ``on_sitl_exit`` is told (the
+    flight aborts: ``bundled``) and time goes on as ``speedup`` x wall time from there, so the
+    abort's waits and timeouts still run out; with nobody to tell, the wait raises.
     """
 
     def __init__(self, sitl: SitlProcess) -> None:
@@ -233,19 +242,33 @@ class ProcessClock:
         self._tick_s = sitl.tick_s
         self._speedup = sitl.speedup
         self.unix_epoch_s = sitl.unix_epoch_s
+        self.on_sitl_exit: list[Callable[[SitlProcessError], None]] = []
+        self._dead: tuple[float, float] | None = None  # (simulation time, wall time) at the child's exit
 
     def now(self) -> float:
+        if self._dead is not None:
+            sim, wall = self._dead
+            return sim + (time.monotonic() - wall) * self._speedup
         return self._sitl.ticks * self._tick_s
 
     async def sleep(self, seconds: float) -> None:
         """About ``seconds`` of simulation time (link's timers: they need no precision)."""
         await asyncio.sleep(seconds / self._speedup)
-        if self._sitl.exited():
-            raise self._sitl.dead_error()
 
     async def sleep_until(self, t: float) -> None:
-        await self._sitl.wait_tick(round(t / self._tick_s))
-        await asyncio.sleep(0)  # the datagrams of that tick are in our sockets: let the transports read them
+        if self._dead is None:
+            try:
+                await self._sitl.wait_tick(round(t / self._tick_s))
+            except SitlProcessError as exc:
+                if not self.on_sitl_exit:
+                    raise
+                self._dead = (self._sitl.ticks * self._tick_s, time.monotonic())
+                for on_exit in self.on_sitl_exit:
+                    on_exit(exc)
+            else:
+                await asyncio.sleep(0)  # the datagrams of that tick are in our sockets: let the transports read them
+                return
+        await asyncio.sleep(max(0.0, (t - self.now()) / self._speedup))
 
 
 # --- the child ------------------------------------------------------------------------------------
@@ -258,9 +281,15 @@ def _child_main(argv: list[str]) -> int:
     control = Connection(control_fd, writable=False)
     status = Connection(status_fd, readable=False)
     wake = Connection(wake_fd, readable=False)
+    profile = os.environ.get(PROFILE_ENV)
     try:
         specs, config = control.recv()
-        asyncio.run(_serve(specs, config, ints, control, status, wake))
+        if profile:
+            import cProfile
+            cProfile.runctx("asyncio.run(_serve(specs, config, ints, control, status, wake))", globals(), locals(),
+                            profile)
+        else:
+            asyncio.run(_serve(specs, config, ints, control, status, wake))
     except Exception as exc:
         with contextlib.suppress(OSError):
             status.send(("error", _one_line(exc)))
@@ -289,6 +318,7 @@ async def _serve(specs: list[VehicleSpec], config: SitlConfig, ints: Any, contro
     loop.add_signal_handler(signal.SIGTERM, stop.set)
     loop.add_reader(control.fileno(), stop.set)  # "stop", or EOF: the parent is gone
     await server.start()
+    cpu0, wall0 = time.process_time(), time.monotonic()  # statistics only
     try:
         status.send(("ready", server.clock.unix_epoch_us))
         clock_task = server.clock_task
@@ -301,7 +331,8 @@ async def _serve(specs: list[VehicleSpec], config: SitlConfig, ints: Any, contro
         loop.remove_reader(control.fileno())
         await server.stop()
     with contextlib.suppress(OSError):
-        status.send(("stats", {"dropped_ticks": server.stats.dropped_ticks, "ticks": server.clock.ticks}))
+        status.send(("stats", {"dropped_ticks": server.stats.dropped_ticks, "ticks": server.clock.ticks,
+                               "cpu_s": time.process_time() - cpu0, "wall_s": time.monotonic() - wall0}))
 
 
 if __name__ == "__main__":
