@@ -49,7 +49,8 @@ from .errors import FlightError
 START_TIMEOUT_S = 120.0  # imports and numba's cached kernels; a cold cache compiles for a minute
 STOP_TIMEOUT_S = 5.0
 NEVER = 2**62  # no wake-up wanted
-TICKS, WAKE_AT = 0, 1  # the shared int64 slots
+TICKS, WAKE_AT, SENT = 0, 1, 2  # the shared int64 slots; SENT + i: datagrams vehicle i has sent
+MAX_READ_YIELDS = 1000  # event-loop turns after a wake-up, at most (one datagram per socket per turn)
 PROFILE_ENV = "MAVFORMATION_SITL_PROFILE"  # a path: the child runs under cProfile and writes its stats there
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]  # the child imports this very code
 
@@ -76,7 +77,8 @@ class SitlProcess:
         self._control = control  # to the child: its setup, then "stop"
         self._status = status  # from the child: "ready" / "error" / "stats"; EOF when it exits
         self._wake = wake  # from the child: one byte when it has run the tick asked for
-        self._shared = shared  # int64[2]: the child's tick count, the tick to wake us at
+        self._shared = shared  # int64[2 + n]: the child's tick count, the tick to wake us at, datagrams sent
+        self._read = [0] * (len(shared) - SENT)  # datagrams sent per vehicle at the last wake-up
         self.tick_s = tick_s
         self.speedup = speedup
         self.unix_epoch_s = 0.0
@@ -90,6 +92,13 @@ class SitlProcess:
     @property
     def ticks(self) -> int:
         return int(self._shared[TICKS])
+
+    def unread(self) -> int:
+        """Most datagrams one vehicle has sent since the last call (as many loop turns read them all)."""
+        sent = [int(n) for n in self._shared[SENT:]]
+        most = max(n - r for n, r in zip(sent, self._read, strict=True))
+        self._read = sent
+        return most
 
     def exited(self) -> bool:
         return self.process.poll() is not None
@@ -199,9 +208,10 @@ async def start_sitl_process(specs: Sequence[VehicleSpec], config: SitlConfig,
     """``specs`` on a ``config.clock = RealTime`` SITL in a child process, ready (ports bound) on return."""
     if not isinstance(config.clock, RealTime):
         raise ValueError("the SITL process runs in real time (lockstep shares the companion's clock)")
+    size = 8 * (SENT + len(specs))
     with tempfile.TemporaryFile() as shm_file:  # unlinked at once: only the two mappings keep it
-        shm_file.truncate(16)
-        shared = memoryview(mmap.mmap(shm_file.fileno(), 16))
+        shm_file.truncate(size)
+        shared = memoryview(mmap.mmap(shm_file.fileno(), size))
         ints = shared.cast("q")
         ints[TICKS], ints[WAKE_AT] = 0, NEVER
         control_r, control_w = os.pipe()
@@ -220,7 +230,8 @@ async def start_sitl_process(specs: Sequence[VehicleSpec], config: SitlConfig,
     sitl = SitlProcess(process, Connection(control_w, readable=False), Connection(status_r, writable=False),
                        Connection(wake_r, writable=False), ints, config.tick_s, config.clock.speedup)
     try:
-        sitl._control.send((list(specs), config))
+        with contextlib.suppress(OSError):  # it exited already: ``ready`` says how
+            sitl._control.send((list(specs), config))
         await sitl.ready(timeout_s)
     except BaseException:
         await sitl.stop()
@@ -265,8 +276,9 @@ class ProcessClock:
                 self._dead = (self._sitl.ticks * self._tick_s, time.monotonic())
                 for on_exit in self.on_sitl_exit:
                     on_exit(exc)
-            else:
-                await asyncio.sleep(0)  # the datagrams of that tick are in our sockets: let the transports read them
+            else:  # that tick's datagrams are in our sockets: let the transports read them (one per turn)
+                for _ in range(min(self._sitl.unread(), MAX_READ_YIELDS) + 1):
+                    await asyncio.sleep(0)
                 return
         await asyncio.sleep(max(0.0, (t - self.now()) / self._speedup))
 
@@ -277,7 +289,7 @@ def _child_main(argv: list[str]) -> int:
     """``python -m autopilot.companion.sitl_process SHM CONTROL STATUS WAKE`` (file descriptors)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the companion's: it lands the vehicles on us
     shm_fd, control_fd, status_fd, wake_fd = (int(a) for a in argv)
-    ints = memoryview(mmap.mmap(shm_fd, 16)).cast("q")
+    ints = memoryview(mmap.mmap(shm_fd, os.fstat(shm_fd).st_size)).cast("q")
     control = Connection(control_fd, writable=False)
     status = Connection(status_fd, readable=False)
     wake = Connection(wake_fd, readable=False)
@@ -306,7 +318,11 @@ async def _serve(specs: list[VehicleSpec], config: SitlConfig, ints: Any, contro
                  status: Connection, wake: Connection) -> None:
     server = SitlServer(specs, config)
 
+    endpoints = [(SENT + i, v.endpoint.stats) for i, v in enumerate(server.vehicles)]
+
     def on_tick(n: int) -> None:
+        for slot, stats in endpoints:
+            ints[slot] = stats.tx_datagrams
         ints[TICKS] = n
         if n >= ints[WAKE_AT]:
             ints[WAKE_AT] = NEVER
