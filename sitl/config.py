@@ -127,6 +127,7 @@ class VehicleSpec:
     gains: GainSet | None = None
     limits: ThrustLimits | None = None
     firmware: str = "px4"  # the personality: "px4" or "ardupilot" (sitl.ardupilot)
+    params: tuple[tuple[str, float], ...] = ()  # set at boot, as a vehicle's saved parameters
 
 
 def parse_vehicle_spec(text: str) -> VehicleSpec:
