@@ -98,7 +98,7 @@ class Firmware:
         self.signing: VehicleSigning | None = None  # set by the server with a key (sitl.signing)
         self.access = Access()  # who may command (sitl.access); the server sets the allow list
         self.streams = Streams(clock.tick_us)
-        self.navigator = Navigator()
+        self.navigator = Navigator(lambda: model.velocity_ned)  # legs started from the vehicle keep its velocity
         self.local_origin: Vector3 = model.position_ned
         self.home: Vector3 = model.position_ned
         self.mode = Mode.AUTO_LOITER
@@ -278,7 +278,7 @@ class Firmware:
             model.idle()
         else:
             ref = self.navigator.step(self.clock.tick_s, model.position_ned, self._speeds())
-            model.position(ref.position, ref.velocity, NAN3, ref.yaw)
+            model.position(ref.position, ref.velocity, ref.acceleration, ref.yaw)
 
     def _control_rover(self, model: RoverModel) -> None:
         sp = self.setpoint

@@ -11,9 +11,9 @@ step the in-process kernel runs) does the rest.
 - ``CTRL_BODY_RATE``: body rates + thrust: the attitude SMC with the attitude error removed (its
   setpoint is the measured attitude), i.e. its rate-tracking part.
 - ``CTRL_POSITION``: NED position / velocity / acceleration targets (NaN = axis not set, as PX4's
-  trajectory setpoint) through the PX4-style PID cascade (``pid_cascade``) and the attitude/thrust
-  extraction (``thrust_attitude``) at 250 Hz, with conditional-integration anti-windup and a
-  carrot that caps the approach speed to a far target; thrust is scaled by MPC_THR_HOVER as PX4 does.
+  trajectory setpoint) through PX4's PositionControl (``sitl.px4_position``: position P, velocity
+  limited by MPC_XY_VEL_MAX, velocity PID, tilt-limited thrust scaled by MPC_THR_HOVER, PX4's
+  anti-windup) at 250 Hz with PX4's default gains.
 
 Rover: (70)-(71) driven by its reference inputs (u_r, omega_r).
 
@@ -30,23 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.control._jit import jit
-from autopilot.control.params import (
-    QUAD_GRAVITY,
-    QUAD_MASS,
-    QUAD_ROTOR_MAX,
-    GainSet,
-    QuadParams,
-    ThrustLimits,
-    UgvParams,
-)
-from autopilot.control.pid import PID_STATE_INT, PID_XY_P, pid_cascade
-from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX, thrust_attitude
+from autopilot.control.params import QUAD_MASS, QUAD_ROTOR_MAX, GainSet, QuadParams, ThrustLimits, UgvParams
+from autopilot.control.position import LIM_N, LIM_THRUST_MAX, LIM_THRUST_MIN, LIM_TILT_MAX
 from autopilot.control.rotation import Vector3, body_rates
 from autopilot.control.smc import STATE_N, wrap_angle
 from autopilot.control.ugv import UGV_POINT_OFFSET
 
 from .physics import ACT_N, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL, R_HEADING, R_N, R_SPEED, R_X, R_Y, R_YAW_RATE
 from .plant import quad_onboard_step, resting, rover_onboard_step
+from .px4_position import S_PREV_VEL, pack_gains, px4_position_control
 from .rigid_body import X_N
 
 PHYSICS_HZ = 1000
@@ -70,7 +62,7 @@ SPQ_VEL = 10  # 3: NED velocity target [m/s], NaN = not set
 SPQ_ACC = 13  # 3: NED acceleration feed-forward [m/s^2], NaN = not set
 SPQ_YAW_RATE = 16  # [rad/s], integrated into the yaw setpoint in CTRL_POSITION
 SPQ_HOVER_THRUST = 17  # MPC_THR_HOVER
-SPQ_XY_SPEED_MAX = 18  # MPC_XY_VEL_MAX [m/s]: approach speed to a far position target
+SPQ_XY_SPEED_MAX = 18  # MPC_XY_VEL_MAX [m/s]: horizontal velocity-setpoint limit
 SPQ_N = 19
 
 
@@ -88,53 +80,17 @@ def _euler_rates(euler, p, q, r, out):
 
 
 @jit
-def _position_loop(x, sp, pid_state, pid_gains, nominal, limits, dt, adapt, scratch):
-    """Writes the roll/pitch/thrust setpoints that track the position-mode targets of ``sp``.
-
-    The velocity integrators do not integrate while tilt or thrust is at its limit (conditional
-    integration), or a large position step winds them up into a limit cycle.
-    """
-    ref_pos = scratch[0]
-    ref_vel = scratch[1]
-    ref_acc = scratch[2]
-    acc = scratch[3]
+def _position_loop(x, sp, pid_state, pid_gains, limits, dt, adapt, scratch):
+    """Writes the roll/pitch/thrust setpoints that track the position-mode targets of ``sp``
+    (PX4's PositionControl, ``sitl.px4_position``)."""
     att = scratch[4]
-    integral = scratch[8]
-    for i in range(3):
-        p_t = sp[SPQ_POS + i]
-        v_t = sp[SPQ_VEL + i]
-        a_t = sp[SPQ_ACC + i]
-        ref_pos[i] = x[Q_POS + i] if math.isnan(p_t) else p_t
-        if not math.isnan(v_t):
-            ref_vel[i] = v_t
-        elif math.isnan(p_t) and not math.isnan(a_t):
-            ref_vel[i] = x[Q_VEL + i]  # acceleration only: no velocity feedback on this axis
-        else:
-            ref_vel[i] = 0.0
-        ref_acc[i] = 0.0 if math.isnan(a_t) else a_t
-        integral[i] = pid_state[i, PID_STATE_INT]
-    # Carrot: a far horizontal target is approached at most at SPQ_XY_SPEED_MAX (the cascade's P
-    # gain times the distance of a point that close).
-    ex = ref_pos[0] - x[Q_POS]
-    ey = ref_pos[1] - x[Q_POS + 1]
-    distance = math.sqrt(ex * ex + ey * ey)
-    reach = sp[SPQ_XY_SPEED_MAX] / pid_gains[PID_XY_P]
-    if distance > reach:
-        ref_pos[0] = x[Q_POS] + ex * reach / distance
-        ref_pos[1] = x[Q_POS + 1] + ey * reach / distance
-    pid_cascade(x[Q_POS:Q_POS + 3], x[Q_VEL:Q_VEL + 3], ref_pos, ref_vel, ref_acc, pid_state, pid_gains, dt, adapt, acc)
-    thrust_attitude(acc, x[Q_EUL + 2], nominal, limits, att)
-    hover = nominal[QUAD_MASS] * nominal[QUAD_GRAVITY] / (4.0 * nominal[QUAD_ROTOR_MAX])
-    thrust = min(max(att[2] * sp[SPQ_HOVER_THRUST] / hover, limits[LIM_THRUST_MIN]), limits[LIM_THRUST_MAX])
-    tilt = math.acos(min(math.cos(att[0]) * math.cos(att[1]), 1.0))
-    saturated = (tilt >= limits[LIM_TILT_MAX] * (1.0 - 1e-6) or thrust <= limits[LIM_THRUST_MIN]
-                 or thrust >= limits[LIM_THRUST_MAX])
-    if saturated:  # anti-windup: no integration while the demand is limited
-        for i in range(3):
-            pid_state[i, PID_STATE_INT] = integral[i]
+    px4_position_control(x[Q_POS:Q_POS + 3], x[Q_VEL:Q_VEL + 3], sp[SPQ_POS:SPQ_POS + 3], sp[SPQ_VEL:SPQ_VEL + 3],
+                         sp[SPQ_ACC:SPQ_ACC + 3], sp[SPQ_EULER + 2], pid_state, pid_gains, sp[SPQ_XY_SPEED_MAX],
+                         limits[LIM_TILT_MAX], sp[SPQ_HOVER_THRUST], limits[LIM_THRUST_MIN], limits[LIM_THRUST_MAX],
+                         dt, adapt, scratch[0:4], att)
     sp[SPQ_EULER + 0] = att[0]
     sp[SPQ_EULER + 1] = att[1]
-    sp[SPQ_THRUST] = thrust
+    sp[SPQ_THRUST] = att[2]
 
 
 @jit
@@ -158,7 +114,7 @@ def advance_quad(step0, n_steps, dt, control, x, act, plant, nominal, dist, grou
         else:
             if control == CTRL_POSITION:
                 if step % POSITION_LOOP_EVERY == 0:
-                    _position_loop(x, sp, pid_state, pid_gains, nominal, limits, POSITION_LOOP_EVERY * dt,
+                    _position_loop(x, sp, pid_state, pid_gains, limits, POSITION_LOOP_EVERY * dt,
                                    not resting(x, ground_down), scratch)
                 eul[2] = wrap_angle(eul[2] + sp[SPQ_YAW_RATE] * dt)
                 ff[0] = 0.0
@@ -213,10 +169,11 @@ class QuadModel:
         self.ground_down = float(ground_down)
         self.sp = np.zeros(SPQ_N)
         self.sp[SPQ_HOVER_THRUST] = airframe.hover_thrust_normalized
+        self.sp[SPQ_XY_SPEED_MAX] = 12.0  # PX4's MPC_XY_VEL_MAX until the firmware sets its parameter
         self.att_gains = gains.attitude.pack()
         self.att_state = np.zeros((3, STATE_N))
-        self.pid_gains = gains.pid.pack()
-        self.pid_state = np.zeros((3, 2))
+        self.pid_gains = pack_gains()  # PX4's position-loop defaults (the mission's gains.pid is the companion's)
+        self.pid_state = np.zeros((3, 3))
         self.limits = np.zeros(LIM_N)
         self.limits[LIM_TILT_MAX] = limits.tilt_max
         self.limits[LIM_THRUST_MIN] = limits.thrust_min_normalized
@@ -269,6 +226,7 @@ class QuadModel:
         """Targets of the onboard position loop; NaN components are not set (see ``_position_loop``)."""
         if self.control != CTRL_POSITION:
             self.pid_state[:] = 0.0
+            self.pid_state[:, S_PREV_VEL] = self.x[Q_VEL:Q_VEL + 3]
             self.sp[SPQ_THRUST] = self.sp[SPQ_HOVER_THRUST]
             self.sp[SPQ_EULER:SPQ_EULER + 2] = self.x[Q_EUL:Q_EUL + 2]
         self.sp[SPQ_POS:SPQ_POS + 3] = pos
@@ -300,6 +258,10 @@ class QuadModel:
     @property
     def position_ned(self) -> Vector3:
         return (float(self.x[Q_POS]), float(self.x[Q_POS + 1]), float(self.x[Q_POS + 2]))
+
+    @property
+    def velocity_ned(self) -> Vector3:
+        return (float(self.x[Q_VEL]), float(self.x[Q_VEL + 1]), float(self.x[Q_VEL + 2]))
 
     def kinematics(self) -> Kinematics:
         x = self.x.tolist()
@@ -354,6 +316,10 @@ class RoverModel:
     @property
     def position_ned(self) -> Vector3:
         return (float(self.x[R_X]), float(self.x[R_Y]), self.ground_down)
+
+    @property
+    def velocity_ned(self) -> Vector3:
+        return self.kinematics().velocity
 
     def kinematics(self) -> Kinematics:
         h, u, w = float(self.x[R_HEADING]), float(self.x[R_SPEED]), float(self.x[R_YAW_RATE])

@@ -124,6 +124,7 @@ async def test_a_fence_polygon_breach_takes_gf_action_and_rtl_goes_to_the_rally_
     await quad.until(lambda: fw.navigator.phase is Phase.RTL_RETURN, 10.0, "RTL return leg")
     n, e, _ = fw.navigator.target
     assert math.hypot(n - 6.0, e) < 0.1  # RTL returns to the rally point (nearer than home)
-    # (where it touches down is not checked: a leg cut short excites a limit cycle of the position loop)
     await quad.until(lambda: fw.landed, 40.0, "RTL landed")
+    n, e, _ = fw.model.position_ned
+    assert math.hypot(n - 6.0, e) <= 0.1  # on the rally point (measured 7 mm), though the leg out was cut short
     assert len(fw.mission.plans[MISSION]) == 2  # the mission is kept

@@ -43,8 +43,8 @@ def test_position_mode_takes_off_and_holds_with_and_without_uncertainty(uncertai
     model = quad(uncertain)
     model.position((1.0, 2.0, -3.0), NAN3, NAN3, 0.3)
     assert model.control == CTRL_POSITION
-    run(model, 6.0)
-    assert model.position_ned == pytest.approx((1.0, 2.0, -3.0), abs=0.02)
+    run(model, 10.0)  # a raw 3 m step: PX4's default gains settle it within ~10 s
+    assert model.position_ned == pytest.approx((1.0, 2.0, -3.0), abs=0.01)
     assert model.yaw == pytest.approx(0.3, abs=1e-3) and not model.grounded
     assert model.load_fraction == pytest.approx(0.5, abs=0.01)  # hover thrust
 
@@ -54,7 +54,7 @@ def test_velocity_and_acceleration_targets() -> None:
     model.position((1.0, 2.0, -3.0), NAN3, NAN3, 0.0)
     run(model, 5.0)
     model.position(NAN3, (2.0, -1.0, 0.0), NAN3, 0.0)
-    run(model, 4.0)
+    run(model, 10.0)  # PX4's velocity PI (1.8, 0.4) settles a step slowly
     assert model.kinematics().velocity == pytest.approx((2.0, -1.0, 0.0), abs=0.05)
     model.position((math.nan, math.nan, -3.0), NAN3, (0.5, 0.0, math.nan), 0.0)  # accelerate north, hold altitude
     v0 = model.kinematics().velocity[0]
@@ -83,11 +83,15 @@ def test_a_large_position_step_is_approached_at_the_speed_limit_without_a_limit_
     run(model, 5.0)
     model.position((1.0, 22.0, -3.0), NAN3, NAN3, 0.0)
     peak = 0.0
-    for _ in range(100):
+    late = 0.0
+    for i in range(150):
         run(model, 0.1)
-        peak = max(peak, model.kinematics().velocity[1])
-    assert peak == pytest.approx(5.0, abs=1.0)
-    assert model.position_ned == pytest.approx((1.0, 22.0, -3.0), abs=0.05)
+        speed = model.kinematics().velocity[1]
+        peak = max(peak, speed)
+        if i >= 120:  # the last 3 s
+            late = max(late, abs(speed))
+    assert peak == pytest.approx(5.0, abs=1.0)  # PX4 limits the velocity setpoint to MPC_XY_VEL_MAX
+    assert model.position_ned == pytest.approx((1.0, 22.0, -3.0), abs=0.1) and late < 0.05  # settled, no cycle
 
 
 def test_rover_follows_its_reference_inputs() -> None:
