@@ -338,7 +338,7 @@ class Firmware:
         refusal = self.mission_runner.refusal() if mode is Mode.AUTO_MISSION else None
         if refusal is not None:
             return refusal
-        if mode in UNAVAILABLE_MODES and mode is not Mode.AUTO_MISSION:
+        if mode in UNAVAILABLE_MODES:
             self.say(mavlink.MAV_SEVERITY_CRITICAL, f"Switching to {mode.label} is currently not available")
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         if mode in (Mode.AUTO_TAKEOFF, Mode.AUTO_LAND, Mode.AUTO_RTL):

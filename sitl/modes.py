@@ -70,6 +70,6 @@ class Mode(Enum):
             return None
 
 
-# Modes that need an RC or a mission, neither of which this SITL has: switching to them is refused.
-UNAVAILABLE_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL, Mode.ACRO, Mode.STABILIZED, Mode.AUTO_MISSION,
-                               Mode.AUTO_READY})
+# Modes that need an RC, which this SITL has not: switching to them is refused.  (AUTO.MISSION is
+# available with a mission: sitl.mission_runner decides.)
+UNAVAILABLE_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL, Mode.ACRO, Mode.STABILIZED, Mode.AUTO_READY})

@@ -91,23 +91,8 @@ def constrain_xy(v0x, v0y, v1x, v1y, max_norm, out):
 
 
 @jit
-def px4_position_control(pos, vel, pos_sp, vel_sp, acc_sp, yaw, state, gains, xy_vel_max, tilt_max, hover,
-                         thr_min, thr_max, dt, adapt, work, out):
-    """One run of the cascade; writes ``out = (roll, pitch, thrust_normalized)``.
-
-    ``work`` is (4, 3) scratch; ``state`` (3, 3) as ``S_*``.  ``adapt`` False (resting on the
-    ground) freezes the integrators.
-    """
-    v_sp = work[0]
-    v_pos = work[1]
-    a_sp = work[2]
-    verr = work[3]
-    alpha = dt / (ACC_FILTER_TAU + dt)
-    for i in range(3):
-        acc_meas = (vel[i] - state[i, S_PREV_VEL]) / dt
-        state[i, S_ACC] += alpha * (acc_meas - state[i, S_ACC])
-        state[i, S_PREV_VEL] = vel[i]
-    # 1. position P -> velocity setpoint
+def _velocity_setpoint(pos, vel_sp, pos_sp, acc_sp, gains, xy_vel_max, v_sp, v_pos):
+    """Step 1: position P plus the feed-forward, limited as PX4 limits it; NaN: no velocity control."""
     for i in range(3):
         kp = gains[G_XY_P] if i < 2 else gains[G_Z_P]
         corr = kp * (pos_sp[i] - pos[i])  # NaN without a position setpoint
@@ -120,22 +105,23 @@ def px4_position_control(pos, vel, pos_sp, vel_sp, acc_sp, yaw, state, gains, xy
         v_pos[i] = 0.0 if math.isnan(corr) else corr
     ffx = 0.0 if math.isnan(v_sp[0]) else v_sp[0] - v_pos[0]
     ffy = 0.0 if math.isnan(v_sp[1]) else v_sp[1] - v_pos[1]
-    constrain_xy(v_pos[0], v_pos[1], ffx, ffy, xy_vel_max, work[1])  # overwrites v_pos: no longer needed
+    constrain_xy(v_pos[0], v_pos[1], ffx, ffy, xy_vel_max, v_pos)
     for i in range(2):
         if not math.isnan(v_sp[i]):
-            v_sp[i] = work[1, i]
+            v_sp[i] = v_pos[i]
     if not math.isnan(v_sp[2]):
         v_sp[2] = min(max(v_sp[2], -gains[G_Z_VEL_UP]), gains[G_Z_VEL_DN])
-    # An axis with no setpoint at all holds velocity 0; acceleration alone: no velocity feedback.
-    for i in range(3):
+    for i in range(3):  # no setpoint at all: hold velocity 0; acceleration alone: no velocity feedback
         if math.isnan(v_sp[i]) and math.isnan(acc_sp[i]):
             v_sp[i] = 0.0
-    # 2. velocity PID -> acceleration setpoint
+
+
+@jit
+def _velocity_pid(vel, v_sp, acc_sp, state, gains, a_sp, verr):
+    """Step 2: velocity PID (D on the measured acceleration) plus the acceleration feed-forward."""
     for i in range(3):
-        if i < 2:
-            kp, kd = gains[G_XY_VEL_P], gains[G_XY_VEL_D]
-        else:
-            kp, kd = gains[G_Z_VEL_P], gains[G_Z_VEL_D]
+        kp = gains[G_XY_VEL_P] if i < 2 else gains[G_Z_VEL_P]
+        kd = gains[G_XY_VEL_D] if i < 2 else gains[G_Z_VEL_D]
         ff = 0.0 if math.isnan(acc_sp[i]) else acc_sp[i]
         if math.isnan(v_sp[i]):
             verr[i] = 0.0
@@ -143,7 +129,11 @@ def px4_position_control(pos, vel, pos_sp, vel_sp, acc_sp, yaw, state, gains, xy
         else:
             verr[i] = v_sp[i] - vel[i]
             a_sp[i] = ff + kp * verr[i] + state[i, S_INT] - kd * state[i, S_ACC]
-    # 3. acceleration -> thrust vector (PX4's _accelerationControl)
+
+
+@jit
+def _thrust(a_sp, tilt_max, hover, thr_min, thr_max, margin, out):
+    """Step 3: PX4's _accelerationControl and thrust saturation; ``out`` = NED thrust vector (normalised)."""
     bx = -a_sp[0]
     by = -a_sp[1]
     bz = GRAVITY
@@ -151,50 +141,75 @@ def px4_position_control(pos, vel, pos_sp, vel_sp, acc_sp, yaw, state, gains, xy
     bx /= n
     by /= n
     bz /= n
-    angle = math.acos(min(max(bz, -1.0), 1.0))
-    if angle > tilt_max:
+    if math.acos(min(max(bz, -1.0), 1.0)) > tilt_max:
         rn = math.sqrt(bx * bx + by * by)
         if rn < 1e-9:
             bx, by, rn = 1.0, 0.0, 1.0
         bx = math.sin(tilt_max) * bx / rn
         by = math.sin(tilt_max) * by / rn
         bz = math.cos(tilt_max)
-    collective = (a_sp[2] * (hover / GRAVITY) - hover) / bz
-    collective = min(collective, -thr_min)
+    collective = min((a_sp[2] * (hover / GRAVITY) - hover) / bz, -thr_min)
     tx = bx * collective
     ty = by * collective
     tz = bz * collective
-    # vertical anti-windup, then vertical first with a horizontal margin (v1.15)
-    if (tz >= -thr_min and verr[2] >= 0.0) or (tz <= -thr_max and verr[2] <= 0.0):
-        verr[2] = 0.0
     t_xy = math.sqrt(tx * tx + ty * ty)
-    allocated = min(t_xy, gains[G_THR_XY_MARG])
+    allocated = min(t_xy, margin)  # vertical first, keeping a horizontal margin (v1.15)
     tz = max(tz, -math.sqrt(max(thr_max * thr_max - allocated * allocated, 0.0)))
     t_xy_max = math.sqrt(max(thr_max * thr_max - tz * tz, 0.0))
     if t_xy > t_xy_max:
         tx = tx / t_xy * t_xy_max
         ty = ty / t_xy * t_xy_max
-    # horizontal tracking anti-windup: the integrator unwinds what the saturations took away
+    out[0] = tx
+    out[1] = ty
+    out[2] = tz
+
+
+@jit
+def _integrate(a_sp, thr, verr, state, gains, hover, thr_min, thr_max, dt):
+    """PX4's anti-windup (vertical: stop at the thrust limits; horizontal: tracking) and the integration."""
+    if (thr[2] >= -thr_min and verr[2] >= 0.0) or (thr[2] <= -thr_max and verr[2] <= 0.0):
+        verr[2] = 0.0
     arw = 2.0 / gains[G_XY_VEL_P] if gains[G_XY_VEL_P] > 0.0 else 0.0
-    px = tx * (GRAVITY / hover)
-    py = ty * (GRAVITY / hover)
+    px = thr[0] * (GRAVITY / hover)
+    py = thr[1] * (GRAVITY / hover)
     if a_sp[0] * a_sp[0] + a_sp[1] * a_sp[1] > px * px + py * py:
         verr[0] -= arw * (a_sp[0] - px)
         verr[1] -= arw * (a_sp[1] - py)
+    for i in range(3):
+        ki = gains[G_XY_VEL_I] if i < 2 else gains[G_Z_VEL_I]
+        state[i, S_INT] += verr[i] * ki * dt
+    state[2, S_INT] = min(max(state[2, S_INT], -GRAVITY), GRAVITY)
+
+
+@jit
+def px4_position_control(pos, vel, pos_sp, vel_sp, acc_sp, yaw, state, gains, xy_vel_max, tilt_max, hover,
+                         thr_min, thr_max, dt, adapt, work, out):
+    """One run of the cascade; writes ``out = (roll, pitch, thrust_normalized)``.
+
+    ``work`` is (4, 3) scratch; ``state`` (3, 3) as ``S_*``.  ``adapt`` False (resting on the
+    ground) freezes the integrators.
+    """
+    v_sp = work[0]
+    a_sp = work[1]
+    verr = work[2]
+    thr = work[3]
+    alpha = dt / (ACC_FILTER_TAU + dt)
+    for i in range(3):
+        state[i, S_ACC] += alpha * ((vel[i] - state[i, S_PREV_VEL]) / dt - state[i, S_ACC])
+        state[i, S_PREV_VEL] = vel[i]
+    _velocity_setpoint(pos, vel_sp, pos_sp, acc_sp, gains, xy_vel_max, v_sp, thr)  # thr: scratch here
+    _velocity_pid(vel, v_sp, acc_sp, state, gains, a_sp, verr)
+    _thrust(a_sp, tilt_max, hover, thr_min, thr_max, gains[G_THR_XY_MARG], thr)
     if adapt:
-        for i in range(3):
-            ki = gains[G_XY_VEL_I] if i < 2 else gains[G_Z_VEL_I]
-            state[i, S_INT] += verr[i] * ki * dt
-        state[2, S_INT] = min(max(state[2, S_INT], -GRAVITY), GRAVITY)
-    # 4. attitude from the thrust direction and the yaw (ZYX Euler)
-    thrust = math.sqrt(tx * tx + ty * ty + tz * tz)
-    zx = -tx / thrust
-    zy = -ty / thrust
-    zz = -tz / thrust
+        _integrate(a_sp, thr, verr, state, gains, hover, thr_min, thr_max, dt)
+    # Step 4: attitude from the thrust direction and the yaw (ZYX Euler; PX4's bodyzToAttitude)
+    thrust = math.sqrt(thr[0] * thr[0] + thr[1] * thr[1] + thr[2] * thr[2])
+    zx = -thr[0] / thrust
+    zy = -thr[1] / thrust
     c = math.cos(yaw)
     s = math.sin(yaw)
     hx = c * zx + s * zy  # body z in the heading frame: (cos(roll) sin(pitch), -sin(roll), cos(roll) cos(pitch))
     hy = -s * zx + c * zy
     out[0] = math.asin(min(max(-hy, -1.0), 1.0))
-    out[1] = math.atan2(hx, zz)
+    out[1] = math.atan2(hx, -thr[2] / thrust)
     out[2] = thrust

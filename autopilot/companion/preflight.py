@@ -117,13 +117,43 @@ def ardupilot_rules(is_quad: bool) -> list[Rule]:
     ]
 
 
-async def param_items(craft: Craft, hover: float) -> list[Item]:
+def mygcs_item(name: str, fs_gcs_enable: float, mygcs: float | None, companion_sysid: int) -> Item | None:
+    """ArduPilot's GCS failsafe watches HEARTBEATs of system SYSID_MYGCS only: with FS_GCS_ENABLE on,
+    that must be the companion (None: SYSID_MYGCS did not answer).  No item when the failsafe is off."""
+    if int(fs_gcs_enable) == 0:
+        return None
+    fix = f"param set SYSID_MYGCS {companion_sysid}"
+    if mygcs is None:
+        return _item(name, "SYSID_MYGCS", False, "no PARAM_VALUE answer", fix)
+    return _item(name, "SYSID_MYGCS", int(mygcs) == companion_sysid,
+                 f"{mygcs:g} (should be the companion's system id {companion_sysid}: "
+                 f"FS_GCS_ENABLE is {fs_gcs_enable:g})", fix)
+
+
+async def param_items(craft: Craft, hover: float, companion_sysid: int) -> list[Item]:
     vehicle = craft.link
     heartbeat = vehicle.heartbeat
     assert heartbeat is not None
     px4 = heartbeat.autopilot == mavlink.MAV_AUTOPILOT_PX4
     rules = px4_rules(hover, craft.is_quad) if px4 else ardupilot_rules(craft.is_quad)
-    return [await _param_item(craft.name, vehicle, rule) for rule in rules]
+    items = [await _param_item(craft.name, vehicle, rule) for rule in rules]
+    if not px4:
+        items += await _mygcs_items(craft.name, vehicle, companion_sysid)
+    return items
+
+
+async def _mygcs_items(name: str, vehicle: Vehicle, companion_sysid: int) -> list[Item]:
+    try:
+        enable, _ = await read_param(vehicle, "FS_GCS_ENABLE")
+    except LinkTimeout:
+        return []  # reported by its own rule
+    mygcs: float | None
+    try:
+        mygcs, _ = await read_param(vehicle, "SYSID_MYGCS")
+    except LinkTimeout:
+        mygcs = None
+    item = mygcs_item(name, enable, mygcs, companion_sysid)
+    return [] if item is None else [item]
 
 
 async def _param_item(name: str, vehicle: Vehicle, rule: Rule) -> Item:
@@ -253,7 +283,8 @@ async def _vehicle_items(companion: Companion, craft: Craft) -> list[Item]:
         await companion._configure(craft)  # message rates as the flight asks them
     except FlightError as exc:
         items.append(_item(craft.name, "configure", False, str(exc), "see the parameters below"))
-    items += await param_items(craft, companion.mission.airframe.hover_thrust_normalized)
+    items += await param_items(craft, companion.mission.airframe.hover_thrust_normalized,
+                               companion.options.identity.system_id)
     counts = await _count(craft, companion)
     items += health_items(craft, companion.clock.now(), need_home=not companion._origins_known)
     return items + link_items(craft, counts, RATE_WINDOW_S, companion.options.rate_hz)

@@ -10,7 +10,7 @@ import pytest
 
 from autopilot.cli import main
 from autopilot.companion.clock import RealTimeClock
-from autopilot.companion.preflight import render, run_preflight
+from autopilot.companion.preflight import mygcs_item, render, run_preflight
 from autopilot.companion.runner import Companion, Target
 from autopilot.companion.targets import LOOPBACK, free_port_block
 from link import open_connection
@@ -71,3 +71,17 @@ def test_the_cli_exits_1_when_no_vehicle_answers(tmp_path, capsys) -> None:
     out = capsys.readouterr().out
     assert code == 1, out
     assert "✘ leader" in out and "no autopilot HEARTBEAT" in out and "fix:" in out
+
+
+def test_ardupilot_sysid_mygcs_must_be_the_companion_when_the_gcs_failsafe_is_on() -> None:
+    assert mygcs_item("leader", 0, 255, 200) is None  # FS_GCS_ENABLE off: nothing watched, nothing to check
+    assert mygcs_item("leader", 1, 200, 200) == mygcs_item("leader", 1, 200.0, 200)
+    ok = mygcs_item("leader", 1, 200, 200)
+    assert ok is not None and ok.ok and ok.fix == ""
+    bad = mygcs_item("leader", 5, 255, 200)
+    assert bad is not None and not bad.ok and bad.name == "SYSID_MYGCS"
+    assert bad.fix == "param set SYSID_MYGCS 200"
+    line = render([bad])[0]
+    assert line.startswith("✘ leader") and "255" in line and "→ fix: param set SYSID_MYGCS 200" in line
+    silent = mygcs_item("leader", 1, None, 42)
+    assert silent is not None and not silent.ok and silent.fix == "param set SYSID_MYGCS 42"

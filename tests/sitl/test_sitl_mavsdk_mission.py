@@ -117,5 +117,5 @@ async def test_mavsdk_uploads_downloads_flies_and_lands_a_survey() -> None:
                 assert await mission.is_mission_finished()
             await wait_until(lambda: fw.landed, 20.0, "landed at the last item")
             n, e, _ = vehicle.model.position_ned
-            assert math.hypot(n - 4.0, e - 8.0) <= 0.25  # on the last item (measured 0.03 m; PX4's position loop, no limit cycle)
+            assert math.hypot(n - 4.0, e - 8.0) <= 0.25  # on the last item (measured 0.03 m)
             await wait_until(lambda: not fw.armed, 10.0, "auto-disarm")

@@ -125,14 +125,14 @@ async def test_position_and_velocity_setpoints_in_local_and_body_frames(quad: Ha
         quad.client.position_target(POSITION_YAW, pos=(3.0, -2.0, -4.0), yaw=math.pi / 2)
 
     await start_offboard(quad, goto)
-    await quad.stream(goto, 6.0)
+    await quad.stream(goto, 10.0)  # a raw step, as PX4's default gains settle it (no smoothing in OFFBOARD)
     assert model.position_ned == pytest.approx((3.0, -2.0, -4.0), abs=0.15)
     assert model.yaw == pytest.approx(math.pi / 2, abs=0.02)
 
     def forward() -> None:  # facing east: body forward is east
         quad.client.position_target(VELOCITY_YAW_RATE, frame=mavlink.MAV_FRAME_BODY_NED, vel=(1.0, 0.0, 0.0))
 
-    await quad.stream(forward, 3.0)
+    await quad.stream(forward, 10.0)  # a velocity step through PX4's velocity PI: ~10 % overshoot, settling slowly
     velocity = model.kinematics().velocity
     assert velocity[1] == pytest.approx(1.0, abs=0.05) and abs(velocity[0]) < 0.05
     lpn = quad.client.last("LOCAL_POSITION_NED")

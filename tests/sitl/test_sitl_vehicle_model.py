@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -111,9 +112,13 @@ def test_navigator_takeoff_ramps_then_holds_at_the_target() -> None:
     nav = Navigator()
     nav.takeoff((0.0, 0.0, 0.0), 0.0, -2.0)
     speeds = Speeds(takeoff=1.5, land=0.7, cruise=5.0, climb=3.0)
-    velocities = [nav.step(0.01, (0.0, 0.0, 0.0), speeds).velocity[2] for _ in range(300)]
-    assert min(velocities) == pytest.approx(-1.5) and velocities[0] > -0.1  # speeds up, bounded
-    assert nav.step(0.01, (0.0, 0.0, -2.0), speeds).position == (0.0, 0.0, -2.0)
+    refs = [nav.step(0.01, (0.0, 0.0, 0.0), speeds) for _ in range(400)]
+    velocities = [r.velocity[2] for r in refs]
+    accelerations = [r.acceleration[2] for r in refs]
+    assert -1.5 <= min(velocities) < -1.3 and velocities[0] > -0.1  # speeds up smoothly, bounded
+    assert max(abs(b - a) for a, b in itertools.pairwise(accelerations)) / 0.01 < 5.0  # jerk-bounded
+    assert min(r.position[2] for r in refs) >= -2.0 - 1e-9  # never past the target
+    assert refs[-1].position[2] == pytest.approx(-2.0, abs=2e-3)
     nav.step(0.01, (0.0, 0.0, -2.0), speeds)
     assert nav.phase is Phase.HOLD
 
