@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gcs-link", action="store_true",
                         help="also PX4 SITL's GCS link: vehicle i listens on GCS_BASE_PORT+i, sends to HOST:14550")
     parser.add_argument("--gcs-base-port", type=int, default=18570, help="with --gcs-link (default 18570; 0: any)")
+    parser.add_argument("--gcs-port", type=int, default=14550,
+                        help="with --gcs-link: the GCS links send to HOST:GCS_PORT until a peer talks "
+                             "(default 14550; 0: to nobody)")
     parser.add_argument("--host", default="127.0.0.1", help="default remote host (default 127.0.0.1)")
     parser.add_argument("--bind", default="0.0.0.0", help="address to listen on (default 0.0.0.0)")
     parser.add_argument("--loss", type=float, default=0.0, help="datagram loss probability, each direction")
@@ -142,8 +145,10 @@ def build_server(args: argparse.Namespace, resolve_mission: MissionResolver | No
     _check_port("--local-base-port", args.local_base_port, len(specs), allow_zero=True)
     seed = args.seed if args.seed is not None else config.seed
     _check_port("--gcs-base-port", args.gcs_base_port, len(specs), allow_zero=True)
+    _check_port("--gcs-port", args.gcs_port, 1, allow_zero=True)
     ports = Ports(remote_base=args.base_port, local_base=args.local_base_port, remote_host=args.host,
-                  bind_host=args.bind, gcs=args.gcs_link, gcs_local_base=args.gcs_base_port)
+                  bind_host=args.bind, gcs=args.gcs_link, gcs_local_base=args.gcs_base_port,
+                  gcs_remote_port=args.gcs_port)
     return SitlServer(specs, replace(config, clock=_clock(args), ports=ports, faults=_faults(args), seed=seed,
                                      signing_key=signing_key(args.signing_key), allow=_allow(args.allow)))
 

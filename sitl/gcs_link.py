@@ -76,15 +76,17 @@ class GcsLink:
     def __init__(self, endpoint: UdpEndpoint, tick_us: int) -> None:
         self.endpoint = endpoint
         self.streams = normal_streams(tick_us)
+        self.seq = 0  # this link's packet sequence (PX4: one per MAVLink instance; a shared one reads as loss)
 
     @contextlib.contextmanager
     def _speaking(self, fw: Firmware) -> Iterator[None]:
-        api_output, api_streams = fw.mav.file, fw.streams
-        fw.mav.file, fw.streams = self.endpoint, self.streams
+        api_output, api_streams, api_seq = fw.mav.file, fw.streams, fw.mav.seq
+        fw.mav.file, fw.streams, fw.mav.seq = self.endpoint, self.streams, self.seq
         try:
             yield
         finally:
-            fw.mav.file, fw.streams = api_output, api_streams
+            self.seq = fw.mav.seq
+            fw.mav.file, fw.streams, fw.mav.seq = api_output, api_streams, api_seq
 
     @contextlib.contextmanager
     def both_links(self, fw: Firmware) -> Iterator[None]:

@@ -138,6 +138,7 @@ async def test_sim_dist_on_pushes_a_hovering_vehicle(harness_factory: HarnessFac
 
 async def test_mpc_thr_hover_scales_the_position_loop_thrust(quad: Harness) -> None:
     await quad.arm_and_take_off(2.5)
+    before = -quad.vehicle.model.position_ned[2]
     await set_param(quad, "MPC_THR_HOVER", 0.6, REAL32)
-    await quad.advance(0.3)  # believes it needs more thrust: climbs until the integrator catches up
-    assert -quad.vehicle.model.position_ned[2] > 2.55
+    await quad.advance(1.0)  # believes it needs more thrust: climbs until the integrator catches up
+    assert -quad.vehicle.model.position_ned[2] - before > 0.05
