@@ -33,7 +33,8 @@ class SensorConfig:
     baro_noise_m: float = field(default=0.1, metadata={"ge": 0.0, "le": 100.0})  # white, per sample
     baro_rate_hz: float = field(default=50.0, metadata={"gt": 0.0, "le": 1000.0})  # barometer samples
     heading_noise_rad: float = field(default=0.03, metadata={"ge": 0.0, "le": 1.0})  # magnetometer heading, white
-    heading_rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 1000.0})
+    heading_rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 1000.0, "unit": "Hz", "doc": (
+        "rate of the heading (magnetometer) fixes the estimator fuses")})
 
 
 @dataclass(frozen=True)
@@ -49,11 +50,13 @@ class EstimatorConfig:
     reset_after_s: float = field(default=2.0, metadata={"ge": 0.0, "le": 1.0e4})  # rejected fixes -> position reset
     delayed_fusion: bool = True  # fuse a fix against the estimate of the time it was taken (its latency)
     output_time_constant_s: float = field(default=0.25, metadata={"ge": 0.0, "le": 10.0})  # output smoothing
-    init_velocity_sigma_mps: float = field(default=0.05, metadata={"gt": 0.0, "le": 100.0})
-    init_tilt_sigma_rad: float = field(default=0.01, metadata={"gt": 0.0, "le": 3.2})
-    init_yaw_sigma_rad: float = field(default=0.03, metadata={"gt": 0.0, "le": 3.2})
-    init_accel_bias_sigma: float = field(default=0.01, metadata={"gt": 0.0, "le": 10.0})  # m/s^2
-    init_gyro_bias_sigma: float = field(default=0.001, metadata={"gt": 0.0, "le": 1.0})  # rad/s
+    init_velocity_sigma_mps: float = field(default=0.05, metadata={"gt": 0.0, "le": 100.0})  # initial velocity sigma
+    init_tilt_sigma_rad: float = field(default=0.01, metadata={"gt": 0.0, "le": 3.2})  # initial roll/pitch sigma
+    init_yaw_sigma_rad: float = field(default=0.03, metadata={"gt": 0.0, "le": 3.2})  # initial heading sigma
+    init_accel_bias_sigma: float = field(default=0.01, metadata={"gt": 0.0, "le": 10.0, "unit": "m/s²", "doc": (
+        "initial accelerometer bias sigma")})
+    init_gyro_bias_sigma: float = field(default=0.001, metadata={"gt": 0.0, "le": 1.0, "unit": "rad/s", "doc": (
+        "initial gyro bias sigma")})
 
 
 @dataclass(frozen=True)
