@@ -127,7 +127,17 @@ def attitude_rate_setpoint(q, sp_euler, sp_euler_rate, gains, state, dt, integra
     # PX4's tilt priority: the reduced setpoint q_red turns the thrust axis onto the setpoint's by
     # the shortest rotation; the yaw about it is then added with the weight yaw_p / tilt_p.
     zx, zy, zz = _dcm_z(q[0], q[1], q[2], q[3])
-    dx, dy_, dz = _dcm_z(s0, s1, s2, s3)
+    # The setpoint's roll and pitch tilt the thrust axis about the vehicle's *current* heading: the
+    # companion computes them so ((50)-(52), position.thrust_attitude) with its measured yaw.  Taking
+    # them about the yaw setpoint instead rotates the thrust by the yaw error, and once the mixer
+    # drops yaw at the rotor limits the position loop's gain turns with it (GNSS: followers diverged).
+    psi = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
+    c_phi, s_phi = math.cos(sp_euler[0]), math.sin(sp_euler[0])
+    c_th, s_th = math.cos(sp_euler[1]), math.sin(sp_euler[1])
+    c_psi, s_psi = math.cos(psi), math.sin(psi)
+    dx = c_psi * s_th * c_phi + s_psi * s_phi
+    dy_ = s_psi * s_th * c_phi - c_psi * s_phi
+    dz = c_th * c_phi
     cx, cy_, cz = zy * dz - zz * dy_, zz * dx - zx * dz, zx * dy_ - zy * dx
     dot = zx * dx + zy * dy_ + zz * dz
     if dot > -1.0 + 1e-9:  # the shortest rotation e_z -> e_z_d, applied in the world frame
