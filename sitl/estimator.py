@@ -38,6 +38,7 @@ import math
 from autopilot.control._jit import jit
 
 from .physics import Q_EUL, Q_POS, Q_RATE, Q_VEL
+from .quaternion import quat_to_rotation, quat_yaw
 from .sensors import (
     SP_BARO_EVERY,
     SP_HEADING_EVERY,
@@ -105,37 +106,6 @@ E_TMP = E_P + NX * NX  # 2 x NX x NX scratch of the covariance prediction
 RING_N = 256  # past estimated positions, one per physics step: the longest latency fused, steps
 E_RING = E_TMP + 2 * NX * NX
 E_N = E_RING + 3 * RING_N
-
-
-@jit
-def _rot(q, r):
-    """Body -> NED rotation matrix of quaternion ``q`` into ``r`` (3, 3)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    r[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    r[0, 1] = 2.0 * (x * y - w * z)
-    r[0, 2] = 2.0 * (x * z + w * y)
-    r[1, 0] = 2.0 * (x * y + w * z)
-    r[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    r[1, 2] = 2.0 * (y * z - w * x)
-    r[2, 0] = 2.0 * (x * z - w * y)
-    r[2, 1] = 2.0 * (y * z + w * x)
-    r[2, 2] = 1.0 - 2.0 * (x * x + y * y)
-
-
-@jit
-def quat_from_euler(roll, pitch, yaw, q):
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    q[0] = cr * cp * cy + sr * sp * sy
-    q[1] = sr * cp * cy - cr * sp * sy
-    q[2] = cr * sp * cy + sr * cp * sy
-    q[3] = cr * cp * sy - sr * sp * cy
-
-
-@jit
-def quat_yaw(q):
-    return math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
 
 
 @jit
@@ -333,7 +303,7 @@ def estimator_step(params, est, sens_params, sens, step):
         est[E_DROPPED] += 1.0
     rr = est[E_R : E_R + 9].reshape((3, 3))
     q = est[E_QUAT : E_QUAT + 4]
-    _rot(q, rr)
+    quat_to_rotation(q, rr)
     a0 = rr[0, 0] * est[E_F] + rr[0, 1] * est[E_F + 1] + rr[0, 2] * est[E_F + 2]
     a1 = rr[1, 0] * est[E_F] + rr[1, 1] * est[E_F + 1] + rr[1, 2] * est[E_F + 2]
     a2 = rr[2, 0] * est[E_F] + rr[2, 1] * est[E_F + 1] + rr[2, 2] * est[E_F + 2] + params[EP_GRAVITY]
@@ -353,7 +323,7 @@ def estimator_step(params, est, sens_params, sens, step):
         q[i] /= n
     est[E_NSUM] += 1.0
     if est[E_NSUM] >= params[EP_COV_EVERY]:
-        _rot(q, rr)
+        quat_to_rotation(q, rr)
         k = 1.0 / est[E_NSUM]
         f0, f1, f2 = est[E_FSUM] * k, est[E_FSUM + 1] * k, est[E_FSUM + 2] * k
         af = est[E_AF : E_AF + 3]

@@ -40,10 +40,10 @@ from .estimator import (
     EP_RESET_AFTER,
     NX,
     RING_N,
-    _rot,
     estimate_view,
 )
 from .physics import Q_EUL
+from .quaternion import quat_to_rotation
 from .sensors import POSITION_PRESETS
 
 
@@ -103,7 +103,7 @@ def odometry_covariances(est: np.ndarray, gyro_variance: float) -> tuple[list[fl
     """
     p = est[E_P:E_P + NX * NX].reshape(NX, NX)
     r = np.zeros((3, 3))
-    _rot(est[E_QUAT:E_QUAT + 4], r)
+    quat_to_rotation(est[E_QUAT:E_QUAT + 4], r)
     view = np.zeros(12)
     estimate_view(est, view)
     roll, pitch = view[Q_EUL], view[Q_EUL + 1]

@@ -47,6 +47,7 @@ from autopilot.control.rate_loop import ONB_N, OS_N
 
 from .config import GustConfig, RealisticConfig
 from .physics import ACT_MOMENT, ACT_OMEGA_R, ACT_U1, Q_EUL, Q_N, Q_POS, Q_RATE, Q_VEL
+from .quaternion import quat_from_euler
 from .turbulence import TS_N, TURB_N, dryden_init, dryden_params, dryden_step, low_altitude_scales
 
 PROFILE_PAPER = 0.0
@@ -238,17 +239,6 @@ def rb_rk4(s, u1, moment, omega_r, plant, wind, dist, dt, work):
 
 
 @jit
-def _quat_from_euler(roll, pitch, yaw, q):
-    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
-    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
-    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
-    q[0] = cr * cp * cy + sr * sp * sy
-    q[1] = sr * cp * cy - cr * sp * sy
-    q[2] = cr * sp * cy + sr * cp * sy
-    q[3] = cr * cp * sy - sr * sp * cy
-
-
-@jit
 def _write_view(x):
     """The paper's state (position, velocity, Euler angles and rates) of the rigid body."""
     s = x[X_RB : X_RB + RB_N]
@@ -277,7 +267,7 @@ def _init_from_view(x, plant, ground_down):
     for i in range(3):
         s[RB_POS + i] = x[Q_POS + i]
         s[RB_VEL + i] = x[Q_VEL + i]
-    _quat_from_euler(x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2], s[RB_QUAT : RB_QUAT + 4])
+    quat_from_euler(x[Q_EUL], x[Q_EUL + 1], x[Q_EUL + 2], s[RB_QUAT : RB_QUAT + 4])
     sr, cr = math.sin(x[Q_EUL]), math.cos(x[Q_EUL])
     sp, cp = math.sin(x[Q_EUL + 1]), math.cos(x[Q_EUL + 1])
     d_roll, d_pitch, d_yaw = x[Q_RATE], x[Q_RATE + 1], x[Q_RATE + 2]
@@ -352,7 +342,7 @@ def _ground_contact(x, ground_down):
     s[RB_VEL + 1] = 0.0
     w, qx, qy, qz = s[RB_QUAT], s[RB_QUAT + 1], s[RB_QUAT + 2], s[RB_QUAT + 3]
     yaw = math.atan2(2.0 * (w * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-    _quat_from_euler(0.0, 0.0, yaw, s[RB_QUAT : RB_QUAT + 4])
+    quat_from_euler(0.0, 0.0, yaw, s[RB_QUAT : RB_QUAT + 4])
     for i in range(3):
         s[RB_OMEGA + i] = 0.0
     return True

@@ -19,9 +19,10 @@ from __future__ import annotations
 from autopilot.control._jit import jit
 from autopilot.control.params import QUAD_GRAVITY
 
-from .estimator import E_INIT, E_VTRUE, estimate_view, estimator_init, estimator_step, quat_from_euler
+from .estimator import E_INIT, E_VTRUE, estimate_view, estimator_init, estimator_step
 from .physics import Q_EUL, Q_POS, Q_VEL
 from .plant import quad_onboard_step
+from .quaternion import quat_from_euler
 from .rigid_body import RB_OMEGA, RB_QUAT, RB_VEL, X_INIT, X_RB
 from .sensors import heading_step, sensors_init, sensors_step
 

@@ -35,9 +35,11 @@ def short_paper_mission(tmp_path: Path, duration_s: float = 12.0, onset_s: float
     return path
 
 
-def hover_mission(follower_lost: str = "continue", duration_s: float = 20.0) -> Mission:
-    """A leader hovering 5 m up with a quad follower behind-left and one behind-right (quick to fly)."""
-    return parse_mission(f"""
+def hover_toml(duration_s: float = 20.0, tables: str = "") -> str:
+    """The hover-trio mission's text: a leader hovering 5 m up, a quad follower behind-left and one
+    behind-right; ``tables`` (TOML tables) go before the vehicles."""
+    tables = tables.strip() + "\n" if tables.strip() else ""
+    return f"""
 name = "hover-trio"
 duration_s = {duration_s}
 [trajectory]
@@ -48,9 +50,7 @@ gains = "tuned"
 parametric_uncertainty = false
 [disturbance]
 paper = false
-[fly]
-follower_lost = "{follower_lost}"
-[[vehicles]]
+{tables}[[vehicles]]
 name = "leader"
 type = "quad"
 [[vehicles]]
@@ -63,7 +63,12 @@ name = "f2"
 type = "quad"
 follow = "leader"
 offset_m = [-2.0, 2.0, 0.0]
-""", "<hover-trio>")
+"""
+
+
+def hover_mission(follower_lost: str = "continue", duration_s: float = 20.0) -> Mission:
+    """A leader hovering 5 m up with a quad follower behind-left and one behind-right (quick to fly)."""
+    return parse_mission(hover_toml(duration_s, f'[fly]\nfollower_lost = "{follower_lost}"'), "<hover-trio>")
 
 
 @contextlib.asynccontextmanager

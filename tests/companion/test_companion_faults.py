@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from companion_helpers import PAPER, read_tlog, received
+from companion_helpers import PAPER, hover_toml, read_tlog, received
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.companion.targets import free_port_block
@@ -102,33 +102,7 @@ def test_a_slow_lossy_link_completes_within_10_cm_or_aborts_and_lands(tmp_path, 
 
 def hover_file(tmp_path: Path, duration_s: float) -> Path:
     path = tmp_path / "hover.toml"
-    path.write_text(f"""
-name = "hover-trio"
-duration_s = {duration_s}
-[trajectory]
-kind = "hover"
-[controller]
-gains = "tuned"
-[plant]
-parametric_uncertainty = false
-[disturbance]
-paper = false
-[safety]
-lost_land_retry_s = 15.0
-[[vehicles]]
-name = "leader"
-type = "quad"
-[[vehicles]]
-name = "f1"
-type = "quad"
-follow = "leader"
-offset_m = [-2.0, -2.0, 0.0]
-[[vehicles]]
-name = "f2"
-type = "quad"
-follow = "leader"
-offset_m = [-2.0, 2.0, 0.0]
-""")
+    path.write_text(hover_toml(duration_s, "[safety]\nlost_land_retry_s = 15.0"))
     return path
 
 

@@ -32,31 +32,7 @@ pytestmark = pytest.mark.timeout(180)
 
 QUADS = ("leader", "f1", "f2")
 POLL_S = 0.1
-HOVER_TOML = """
-name = "hover-trio"
-duration_s = 6.0
-[trajectory]
-kind = "hover"
-[controller]
-gains = "tuned"
-[plant]
-parametric_uncertainty = false
-[disturbance]
-paper = false
-[[vehicles]]
-name = "leader"
-type = "quad"
-[[vehicles]]
-name = "f1"
-type = "quad"
-follow = "leader"
-offset_m = [-2.0, -2.0, 0.0]
-[[vehicles]]
-name = "f2"
-type = "quad"
-follow = "leader"
-offset_m = [-2.0, 2.0, 0.0]
-"""
+HOVER_TOML = helpers.hover_toml(6.0)
 
 
 def gone(pid: int) -> bool:
@@ -165,7 +141,7 @@ def _engaged(tlog: Path) -> bool:
 def test_ctrl_c_in_a_terminal_lands_every_vehicle_and_leaves_no_sitl_process(tmp_path) -> None:
     """SIGINT to the whole process group (as a terminal's Ctrl-C): the SITL ignores it, the companion lands."""
     mission = tmp_path / "hover.toml"
-    mission.write_text(HOVER_TOML.replace("duration_s = 6.0", "duration_s = 60.0"))
+    mission.write_text(helpers.hover_toml(60.0))
     out = tmp_path / "out"
     command = [sys.executable, "-m", "autopilot.cli", "fly", str(mission), "--speedup", "2", "--no-plots",
                "--out", str(out)]

@@ -12,6 +12,7 @@ from sitl import estimator as E
 from sitl import sensors as S
 from sitl.config import EstimatorConfig, SensorConfig
 from sitl.estimator_io import estimator_params
+from sitl.quaternion import quat_from_euler, quat_to_rotation
 
 DT = 1e-3
 G = 9.81
@@ -29,7 +30,7 @@ def _hover(sp, ep, n_steps, x0, vel, dx0, glitch, g_from, g_to, bad, b_from, b_t
     """
     S.sensors_init(sp, sens)
     q = np.zeros(4)
-    E.quat_from_euler(dx0[6], dx0[7], YAW + dx0[8], q)  # a small-angle attitude error
+    quat_from_euler(dx0[6], dx0[7], YAW + dx0[8], q)  # a small-angle attitude error
     pos0 = x0 + dx0[0:3]
     E.estimator_init(ep, est, pos0, vel + dx0[3:6], q)
     for i in range(3):
@@ -80,10 +81,10 @@ def _chi2_band(dof: int) -> tuple[float, float]:
 def _error_state(est: np.ndarray) -> np.ndarray:
     """Truth minus estimate: position, velocity, NED attitude error (R_true = (I + [e]x) R_est)."""
     q_true = np.zeros(4)
-    E.quat_from_euler(0.0, 0.0, YAW, q_true)
+    quat_from_euler(0.0, 0.0, YAW, q_true)
     r_true, r_est = np.zeros((3, 3)), np.zeros((3, 3))
-    E._rot(q_true, r_true)
-    E._rot(est[E.E_QUAT:E.E_QUAT + 4], r_est)
+    quat_to_rotation(q_true, r_true)
+    quat_to_rotation(est[E.E_QUAT:E.E_QUAT + 4], r_est)
     d = r_true @ r_est.T
     th = 0.5 * np.array([d[2, 1] - d[1, 2], d[0, 2] - d[2, 0], d[1, 0] - d[0, 1]])
     return np.concatenate([HOVER - est[E.E_POS:E.E_POS + 3], -est[E.E_VEL:E.E_VEL + 3], th])
